@@ -1,0 +1,388 @@
+#!/usr/bin/env python3
+"""Train the 68-point SDM cascade on ../shared/data/landmarks/train and write models/sdm68.bin.
+
+    bash wasm/build-native.sh && python3 models/train_sdm.py
+
+Features come from the native C++ core (models/tools/native.py), i.e. the code the browser runs.
+Every face is used twice (as is and mirrored with the 68-point left/right swap) with several
+initial shapes that mimic run time: the mean shape in a face box (upright, noisy centre and
+scale, as a detector gives) and the mean shape at the previous frame's similarity (tracking).
+"""
+import argparse
+import json
+import math
+import struct
+import sys
+import time
+import zlib
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "tools"))
+import native  # noqa: E402
+from landmarks import load_set, mirrored, nme_outer_eye  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PATCH_SIZES = [0.50, 0.38, 0.30, 0.24, 0.19]  # canonical units: outer-eye distance = 1
+RANK = 48
+MAGIC, VERSION = b"AUSD", 1
+
+
+def similarity(src, dst):
+    """Least-squares (a, b, tx, ty) mapping src onto dst; same formula as geometry.hpp."""
+    ms, md = src.mean(0), dst.mean(0)
+    s, d = src - ms, dst - md
+    sxx = (s ** 2).sum()
+    a = (s * d).sum() / sxx
+    b = (s[:, 0] * d[:, 1] - s[:, 1] * d[:, 0]).sum() / sxx
+    return np.array([a, b, md[0] - (a * ms[0] - b * ms[1]), md[1] - (b * ms[0] + a * ms[1])], np.float32)
+
+
+def apply_sim(sim, pts):
+    a, b, tx, ty = sim
+    return np.stack([a * pts[:, 0] - b * pts[:, 1] + tx, b * pts[:, 0] + a * pts[:, 1] + ty], 1)
+
+
+def canonical(shape):
+    """Centroid at 0, outer eye corners on the x axis, 1 unit apart."""
+    c = shape - shape.mean(0)
+    v = c[45] - c[36]
+    ang, scale = math.atan2(v[1], v[0]), np.linalg.norm(v)
+    ca, sa = math.cos(-ang) / scale, math.sin(-ang) / scale
+    return np.stack([ca * c[:, 0] - sa * c[:, 1], sa * c[:, 0] + ca * c[:, 1]], 1).astype(np.float32)
+
+
+def mean_shape(shapes):
+    ref = canonical(shapes[0])
+    for _ in range(6):
+        ref = canonical(np.mean([apply_sim(similarity(s, ref), s) for s in shapes], 0))
+    return ref
+
+
+def box_of(shape):
+    x0, y0 = shape.min(0)
+    x1, y1 = shape.max(0)
+    return np.array([x0, y0, x1 - x0, y1 - y0], np.float32)
+
+
+def prior_from_pairs(mean, boxes, shapes):
+    """Mean placement of the mean shape in a box (dx, dy, scale in box widths) and its spread."""
+    rows = []
+    for box, shape in zip(boxes, shapes):
+        a, b, tx, ty = similarity(mean, shape)
+        x, y, w, h = box
+        rows.append([(tx - (x + w / 2)) / w, (ty - (y + h / 2)) / w, math.hypot(a, b) / w])
+    rows = np.array(rows)
+    return rows.mean(0), rows.std(0)
+
+
+def place_in_box(mean, box, prior):
+    x, y, w, h = box
+    dx, dy, sc = prior
+    return apply_sim(np.array([sc * w, 0, x + w * (0.5 + dx), y + w * dy + h / 2], np.float32), mean)
+
+
+def sample_inits(mean, gt, rng, count, box_noise):
+    """Initial shapes like the detector (upright, noisy box) or the tracker (previous similarity)."""
+    a, b, tx, ty = similarity(mean, gt)
+    s, theta = math.hypot(a, b), math.atan2(b, a)
+    out = []
+    for i in range(count):
+        tracking = i % 5 >= 3
+        if tracking:
+            th, sc, sd = theta + rng.normal(0, math.radians(4)), s * math.exp(rng.normal(0, 0.04)), 0.04 * s
+        else:
+            th, sc, sd = 0.0, s * math.exp(rng.normal(0, box_noise[1])), box_noise[0] * s
+        sim = np.array([sc * math.cos(th), sc * math.sin(th), tx + rng.normal(0, sd), ty + rng.normal(0, sd)], np.float32)
+        out.append(apply_sim(sim, mean))
+    return out
+
+
+def stage_features(samples, shapes, mean, patch):
+    X = np.empty((len(samples), 68 * 128), np.float32)
+    for i, (img, cur) in enumerate(samples):
+        native.features(img, cur, similarity(mean, cur), patch, X[i])
+    return X
+
+
+def canonical_targets(mean, shapes, gts):
+    Y = np.empty((len(shapes), 136), np.float32)
+    for i, (cur, gt) in enumerate(zip(shapes, gts)):
+        a, b, _, _ = similarity(mean, cur)
+        d = gt - cur
+        n = a * a + b * b
+        Y[i] = np.stack([(a * d[:, 0] + b * d[:, 1]) / n, (-b * d[:, 0] + a * d[:, 1]) / n], 1).reshape(-1)
+    return Y
+
+
+def ridge(X, Y, holdout_mask):
+    """Ridge regression with the penalty picked on held-out images; returns W (D x 136), bias."""
+    Xt = torch.from_numpy(X)
+    mx = Xt.mean(0)
+    Yt = torch.from_numpy(Y)
+    my = Yt.mean(0)
+    Xt -= mx
+    Yc = Yt - my
+    ho = torch.from_numpy(holdout_mask)
+    G_tr = (Xt[~ho].T @ Xt[~ho]).double()
+    B_tr = (Xt[~ho].T @ Yc[~ho]).double()
+    G_ho = (Xt[ho].T @ Xt[ho]).double()
+    B_ho = (Xt[ho].T @ Yc[ho]).double()
+    scale = float(torch.trace(G_tr + G_ho)) / X.shape[1]
+    best = None
+    for alpha in (0.1, 0.3, 1.0, 3.0):
+        L = torch.linalg.cholesky(G_tr + alpha * scale * torch.eye(X.shape[1], dtype=torch.float64))
+        W = torch.cholesky_solve(B_tr, L).float()
+        err = float(((Xt[ho] @ W - Yc[ho]) ** 2).sum(1).mean())
+        if best is None or err < best[0]:
+            best = (err, alpha)
+    L = torch.linalg.cholesky(G_tr + G_ho + best[1] * scale * torch.eye(X.shape[1], dtype=torch.float64))
+    W = torch.cholesky_solve(B_tr + B_ho, L).float()
+    Xt += mx  # restore caller's matrix
+    bias = my - mx @ W
+    return W.numpy(), bias.numpy(), best
+
+
+def reduce_and_quantise(W, bias, Y, rank):
+    """Rank-k basis of the training increments; int8 rows with per-row scales."""
+    _, _, Vt = np.linalg.svd(Y[:: max(1, len(Y) // 8000)], full_matrices=False)
+    P = Vt[:rank].T.astype(np.float32)  # 136 x k
+    Wk = (W @ P).T  # k x D
+    offset = bias @ P
+    row_scale = np.abs(Wk).max(1) / 127.0
+    q = np.clip(np.round(Wk / row_scale[:, None]), -127, 127).astype(np.int8)
+    return P, offset.astype(np.float32), row_scale.astype(np.float32), q
+
+
+def serialise(mean, priors, stages, conf):
+    body = bytearray(MAGIC + struct.pack("<I", VERSION))
+    body += struct.pack("<III", 68, len(stages), 128)
+    body += mean.astype("<f4").tobytes()
+    body += np.array(priors, "<f4").reshape(6).tobytes()
+    for st in stages:
+        body += struct.pack("<fI", st["patch"], st["q"].shape[0])
+        body += st["basis"].astype("<f4").tobytes() + st["offset"].astype("<f4").tobytes()
+        body += st["row_scale"].astype("<f4").tobytes() + st["q"].astype(np.int8).tobytes()
+    body += struct.pack("<ffff", conf["bias"], conf["a"], conf["b"], conf["threshold"])
+    body += conf["w"].astype("<f4").tobytes()
+    body += struct.pack("<I", zlib.crc32(bytes(body)))
+    return bytes(body)
+
+
+NO_CONF = {"bias": 0.0, "a": 0.0, "b": 0.0, "threshold": 0.5, "w": np.zeros(68 * 128, np.float32)}
+
+
+def evaluate(model, grays, shapes, inits):
+    errs, confs = [], []
+    for img, gt, init in zip(grays, shapes, inits):
+        pred, conf = model.fit(img, init)
+        errs.append(nme_outer_eye(pred, gt))
+        confs.append(conf)
+    errs = np.array(errs)
+    return {"nme_mean": float(errs.mean()), "nme_median": float(np.median(errs)),
+            "failure_rate_10pct": float((errs > 0.10).mean()), "count": len(errs)}, errs, np.array(confs)
+
+
+def train_confidence(model, mean, grays, shapes, rng, patch):
+    """Linear face/not-face score on the features at the converged shape, Platt-calibrated.
+
+    Positives: fits from realistic inits that converged. Negatives: fits started off the face
+    (shifted, wrong scale, upside down, textureless/noise images), i.e. what tracking a face that
+    left the frame looks like."""
+    feats, labels = [], []
+    for img, gt in zip(grays, shapes):
+        a, b, tx, ty = similarity(mean, gt)
+        s = math.hypot(a, b)
+        cases = [(img, sample_inits(mean, gt, rng, 1, (0.06, 0.06))[0])]
+        ang = rng.uniform(0, 2 * math.pi)
+        shift = rng.uniform(0.9, 1.6) * s
+        cases.append((img, apply_sim(np.array([s, 0, tx + shift * math.cos(ang), ty + shift * math.sin(ang)], np.float32), mean)))
+        sc = s * (rng.uniform(0.3, 0.5) if rng.random() < 0.5 else rng.uniform(2.0, 3.0))
+        cases.append((img, apply_sim(np.array([sc, 0, tx + rng.normal(0, 0.3 * s), ty + rng.normal(0, 0.3 * s)], np.float32), mean)))
+        flipped = np.ascontiguousarray(img[::-1])
+        cases.append((flipped, apply_sim(np.array([s, 0, tx, img.shape[0] - 1 - ty], np.float32), mean)))
+        for k, (im, init) in enumerate(cases):
+            pred, _ = model.fit(im, init)
+            err = nme_outer_eye(pred, gt) if k == 0 else 1.0
+            if 0.08 < err < 0.25:
+                continue  # ambiguous: neither a clean fit nor clearly off the face
+            feats.append(native.features(im, pred, similarity(mean, pred), patch).copy())
+            labels.append(1.0 if err <= 0.08 else 0.0)
+    for _ in range(len(grays) // 4):  # textureless and noise frames (lens cap, blank wall)
+        kind = rng.integers(3)
+        if kind == 0:
+            im = np.full((256, 256), rng.integers(0, 256), np.uint8)
+        elif kind == 1:
+            im = rng.integers(0, 256, (256, 256)).astype(np.uint8)
+        else:
+            im = np.clip(rng.normal(128, 40, (32, 32)), 0, 255).astype(np.uint8).repeat(8, 0).repeat(8, 1)
+        init = apply_sim(np.array([rng.uniform(40, 90), 0, rng.uniform(80, 176), rng.uniform(80, 176)], np.float32), mean)
+        pred, _ = model.fit(np.ascontiguousarray(im), init)
+        feats.append(native.features(np.ascontiguousarray(im), pred, similarity(mean, pred), patch).copy())
+        labels.append(0.0)
+    X, y = np.array(feats), np.array(labels, np.float32)
+    Xt = torch.from_numpy(X).double()
+    mx = Xt.mean(0)
+    Xc = Xt - mx
+    G = Xc.T @ Xc
+    lam = 0.05 * float(torch.trace(G)) / X.shape[1]
+    w = torch.linalg.solve(G + lam * torch.eye(X.shape[1], dtype=torch.float64), Xc.T @ torch.from_numpy(y - y.mean()).double())
+    bias = float(y.mean() - mx @ w)
+    score = (Xt @ w + bias).numpy()
+    a, b = platt(score, y)
+    return {"bias": bias, "a": a, "b": b, "threshold": 0.5, "w": w.float().numpy()}, {
+        "positives": int(y.sum()), "negatives": int(len(y) - y.sum())}
+
+
+def platt(score, y, iters=50):
+    """1-D logistic regression p = sigmoid(a*score + b) by Newton's method."""
+    a, b = 1.0, 0.0
+    for _ in range(iters):
+        z = np.clip(a * score + b, -30, 30)
+        p = 1 / (1 + np.exp(-z))
+        g = np.array([((p - y) * score).sum(), (p - y).sum()])
+        wgt = p * (1 - p) + 1e-9
+        H = np.array([[(wgt * score * score).sum(), (wgt * score).sum()], [(wgt * score).sum(), wgt.sum()]]) + 1e-6 * np.eye(2)
+        step = np.linalg.solve(H, g)
+        a, b = a - step[0], b - step[1]
+        if np.abs(step).max() < 1e-8:
+            break
+    return float(a), float(b)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=str(ROOT / "models" / "sdm68.bin"))
+    ap.add_argument("--inits", type=int, default=5, help="initial shapes per face (and per mirror)")
+    ap.add_argument("--limit", type=int, default=None, help="use only the first N training faces (debug)")
+    ap.add_argument("--metrics", default=str(ROOT / "models" / "sdm68.metrics.json"))
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--evaluate", action="store_true", help="only re-measure the existing --out model on landmarks/val")
+    args = ap.parse_args()
+    if args.evaluate:
+        return evaluate_existing(args)
+    rng = np.random.default_rng(args.seed)
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    t0 = time.time()
+
+    grays, shapes, names = load_set("train", args.limit)
+    vgrays, vshapes, _ = load_set("val")
+    print(f"loaded {len(grays)} train / {len(vgrays)} val faces in {time.time() - t0:.1f}s", flush=True)
+    mean = mean_shape(shapes + [mirrored(g, s)[1] for g, s in zip(grays, shapes)])
+    gt_prior, gt_spread = prior_from_pairs(mean, [box_of(s) for s in shapes], shapes)
+    det_prior, det_noise, det_stats = detector_prior(mean, grays, shapes)
+    # Box-init noise: the detector's measured spread (centre, log-scale), with a floor.
+    box_noise = (max(0.06, float(det_noise[0])), max(0.06, float(det_noise[1])))
+    print("box noise (centre, log-scale):", box_noise, "detector:", det_stats, flush=True)
+
+    samples, gts, cur, image_ids = [], [], [], []
+    for idx, (g, s) in enumerate(zip(grays, shapes)):
+        for img, gt in ((g, s), mirrored(g, s)):
+            for init in sample_inits(mean, gt, rng, args.inits, box_noise):
+                samples.append(img)
+                gts.append(gt)
+                cur.append(init)
+                image_ids.append(idx)
+    holdout = (np.array(image_ids) % 7) == 0
+    print(f"{len(samples)} training samples", flush=True)
+
+    stages = []
+    vinits = [place_in_box(mean, box_of(s), gt_prior) for s in vshapes]
+    for k, patch in enumerate(PATCH_SIZES):
+        ts = time.time()
+        X = stage_features(list(zip(samples, cur)), gts, mean, patch)
+        Y = canonical_targets(mean, cur, gts)
+        W, bias, (ho_err, alpha) = ridge(X, Y, holdout)
+        P, offset, row_scale, q = reduce_and_quantise(W, bias, Y, RANK)
+        stages.append({"patch": patch, "basis": P, "offset": offset, "row_scale": row_scale, "q": q})
+        pred = (X @ (q.astype(np.float32) * row_scale[:, None]).T + offset) @ P.T
+        for i in range(len(cur)):
+            a, b, _, _ = similarity(mean, cur[i])
+            d = pred[i].reshape(68, 2)
+            cur[i] = cur[i] + np.stack([a * d[:, 0] - b * d[:, 1], b * d[:, 0] + a * d[:, 1]], 1)
+        train_nme = np.mean([nme_outer_eye(c, g) for c, g in zip(cur, gts)])
+        model = native.Model(serialise(mean, [gt_prior, det_prior], stages, NO_CONF))
+        val, _, _ = evaluate(model, vgrays, vshapes, vinits)
+        print(f"stage {k}: patch {patch} alpha {alpha} holdout-mse {ho_err:.5f} train NME {train_nme:.4f} "
+              f"val NME {val['nme_mean']:.4f} fail {val['failure_rate_10pct']:.3f} ({time.time() - ts:.0f}s)", flush=True)
+        del X
+
+    model = native.Model(serialise(mean, [gt_prior, det_prior], stages, NO_CONF))
+    conf, conf_counts = train_confidence(model, mean, grays, shapes, rng, PATCH_SIZES[-1])
+    data = serialise(mean, [gt_prior, det_prior], stages, conf)
+    Path(args.out).write_bytes(data)
+    metrics = evaluate_all(native.Model(data), mean, vgrays, vshapes, gt_prior, det_prior)
+    metrics.update({"train_faces": len(grays), "samples": len(samples), "patch_sizes": PATCH_SIZES, "rank": RANK,
+                    "detector_on_train": det_stats, "confidence_training": conf_counts, "bytes": len(data),
+                    "train_seconds": round(time.time() - t0)})
+    Path(args.metrics).write_text(json.dumps(metrics, indent=2) + "\n")
+    print(json.dumps(metrics, indent=2))
+
+
+def evaluate_existing(args):
+    """Re-measures a trained model with the current native build (e.g. after a core change)."""
+    data = Path(args.out).read_bytes()
+    model = native.Model(data)
+    mean = np.frombuffer(data, "<f4", 136, 20).reshape(68, 2)
+    gt_prior, det_prior = np.frombuffer(data, "<f4", 6, 20 + 136 * 4).reshape(2, 3)
+    vgrays, vshapes, _ = load_set("val")
+    metrics = json.loads(Path(args.metrics).read_text()) if Path(args.metrics).exists() else {}
+    metrics.update(evaluate_all(model, mean, vgrays, vshapes, gt_prior, det_prior))
+    Path(args.metrics).write_text(json.dumps(metrics, indent=2) + "\n")
+    print(json.dumps({k: metrics[k] for k in ("val_from_landmark_box", "val_from_detector")}, indent=2))
+
+
+def detector_prior(mean, grays, shapes):
+    """Box prior and noise of our own face detector, measured on the training faces."""
+    if not hasattr(native.lib, "au_train_detect") or not (ROOT / "models" / "face_detector.bin").exists():
+        print("WARNING: no face detector yet; using the landmark-box prior for detector inits")
+        prior, spread = prior_from_pairs(mean, [box_of(s) for s in shapes], shapes)
+        return prior, (0.08, 0.08), {"recall": None}
+    det = native.Detector((ROOT / "models" / "face_detector.bin").read_bytes())
+    boxes, hits = [], []
+    for g, s in zip(grays, shapes):
+        best = match_detection(det.detect(g), s)
+        if best is not None:
+            boxes.append(best)
+            hits.append(s)
+    prior, spread = prior_from_pairs(mean, boxes, hits)
+    noise = (float(np.hypot(spread[0], spread[1]) / prior[2] / math.sqrt(2)), float(spread[2] / prior[2]))
+    return prior, noise, {"recall": len(hits) / len(grays), "prior": prior.tolist(), "spread": spread.tolist()}
+
+
+def match_detection(dets, shape):
+    """The detection that overlaps the landmarks best (AFW crops can hold a second face)."""
+    lb = box_of(shape)
+    cx, cy = lb[0] + lb[2] / 2, lb[1] + lb[3] / 2
+    best, best_d = None, None
+    for x, y, w, h, _ in dets:
+        if not (x <= cx <= x + w and y <= cy <= y + h) or not (0.5 < w / max(lb[2], 1) < 2.5):
+            continue
+        d = math.hypot(x + w / 2 - cx, y + h / 2 - cy)
+        if best is None or d < best_d:
+            best, best_d = np.array([x, y, w, h], np.float32), d
+    return best
+
+
+def evaluate_all(model, mean, vgrays, vshapes, gt_prior, det_prior):
+    gt_inits = [place_in_box(mean, box_of(s), gt_prior) for s in vshapes]
+    from_gt, _, _ = evaluate(model, vgrays, vshapes, gt_inits)
+    if not hasattr(native.lib, "au_train_detect"):
+        return {"val_from_landmark_box": from_gt}
+    det = native.Detector((ROOT / "models" / "face_detector.bin").read_bytes())
+    dgrays, dshapes, dinits = [], [], []
+    for g, s in zip(vgrays, vshapes):
+        box = match_detection(det.detect(g), s)
+        if box is not None:
+            dgrays.append(g)
+            dshapes.append(s)
+            dinits.append(place_in_box(mean, box, det_prior))
+    from_det, _, _ = evaluate(model, dgrays, dshapes, dinits)
+    from_det["detector_recall"] = len(dgrays) / len(vgrays)
+    return {"val_from_landmark_box": from_gt, "val_from_detector": from_det}
+
+
+if __name__ == "__main__":
+    main()

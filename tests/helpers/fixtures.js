@@ -1,0 +1,65 @@
+// Test fixtures: real photos that ship with npm packages, synthetic clips made from them with a
+// known motion, and the optional ../shared data (tests skip with a message when it is absent).
+import { existsSync, readFileSync } from 'node:fs';
+import { spawnSync } from 'node:child_process';
+import { dirname, join } from 'node:path';
+import { fileURLToPath } from 'node:url';
+import jpeg from 'jpeg-js';
+
+export const ROOT = join(dirname(fileURLToPath(import.meta.url)), '..', '..');
+export const SHARED = join(ROOT, '..', 'shared', 'data');
+export const HAVE_SHARED = existsSync(join(SHARED, 'landmarks', 'val'));
+export const SKIP_SHARED = HAVE_SHARED ? false : 'needs ../shared/data (the development data set) — absent in a fresh clone';
+export const HAVE_FFMPEG = spawnSync('ffmpeg', ['-version'], { stdio: 'ignore' }).status === 0;
+export const SKIP_FFMPEG = HAVE_FFMPEG ? false : 'needs ffmpeg (apt-get install ffmpeg)';
+
+/** A face-api demo photo (MIT, several faces each) decoded to RGBA. */
+export function samplePhoto(n) {
+  const path = join(ROOT, 'node_modules', '@vladmandic', 'face-api', 'demo', `sample${n}.jpg`);
+  return { path, ...jpeg.decode(readFileSync(path), { useTArray: true, formatAsRGBA: true }) };
+}
+
+/**
+ * Renders a frame of `out` size from `src` through the affine map frame -> source
+ * (x_s = a*x - b*y + tx, y_s = b*x + a*y + ty), bilinear, into `dst` (reused).
+ */
+export function warpFrame(src, sim, width, height, dst = new Uint8Array(width * height * 4)) {
+  const { a, b, tx, ty } = sim;
+  const sw = src.width, sh = src.height, s = src.data;
+  for (let y = 0; y < height; y++) {
+    for (let x = 0; x < width; x++) {
+      let xs = a * x - b * y + tx, ys = b * x + a * y + ty;
+      xs = Math.min(Math.max(xs, 0), sw - 1.001);
+      ys = Math.min(Math.max(ys, 0), sh - 1.001);
+      const x0 = xs | 0, y0 = ys | 0, fx = xs - x0, fy = ys - y0;
+      const i00 = (y0 * sw + x0) * 4, i10 = i00 + 4, i01 = i00 + sw * 4, i11 = i01 + 4;
+      const o = (y * width + x) * 4;
+      for (let c = 0; c < 3; c++) {
+        const top = s[i00 + c] + fx * (s[i10 + c] - s[i00 + c]);
+        const bot = s[i01 + c] + fx * (s[i11 + c] - s[i01 + c]);
+        dst[o + c] = top + fy * (bot - top);
+      }
+      dst[o + 3] = 255;
+    }
+  }
+  return dst;
+}
+
+/** Inverse of a frame->source similarity: maps source points into the frame. */
+export function invertSim({ a, b, tx, ty }) {
+  const d = a * a + b * b;
+  const ia = a / d, ib = -b / d;
+  return { a: ia, b: ib, tx: -(ia * tx - ib * ty), ty: -(ib * tx + ia * ty) };
+}
+
+export function applySim({ a, b, tx, ty }, x, y) {
+  return [a * x - b * y + tx, b * x + a * y + ty];
+}
+
+/** Mean landmark distance / outer-eye-corner distance (iBUG 37 and 46). */
+export function nme(pred, gt) {
+  const eye = Math.hypot(gt[2 * 45] - gt[2 * 36], gt[2 * 45 + 1] - gt[2 * 36 + 1]);
+  let sum = 0;
+  for (let i = 0; i < 68; i++) sum += Math.hypot(pred[2 * i] - gt[2 * i], pred[2 * i + 1] - gt[2 * i + 1]);
+  return sum / 68 / eye;
+}

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Native build of the C++ core: the shared library the training scripts and native tests load,
+# and the native CLI used to check native/WASM agreement. Same sources and float flags as WASM.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out=build/native
+mkdir -p "$out"
+CXX=${CXX:-g++}
+FLAGS=(-O3 -std=c++17 -ffp-contract=off -fno-fast-math -Wall -Wextra -Iwasm/src)
+srcs=(wasm/src/*.cpp)
+"$CXX" "${FLAGS[@]}" -fPIC -shared "${srcs[@]}" -o "$out/libaumotion.so"
+if [ -f wasm/tools/native_track.cpp ]; then
+  "$CXX" "${FLAGS[@]}" "${srcs[@]}" wasm/tools/native_track.cpp -o "$out/native_track"
+fi
+echo "built $out"

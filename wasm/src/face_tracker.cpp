@@ -1,0 +1,111 @@
+#include "face_tracker.hpp"
+
+#include <cmath>
+
+namespace aumotion {
+
+FaceTracker::FaceTracker() : fitter_(sdm_) {
+  for (int i = 0; i < kNumLandmarks * 3; ++i) object3d_[i] = kMeanFace3d[i];
+}
+
+bool FaceTracker::loadSdm(const uint8_t* bytes, size_t size, std::string* error) {
+  tracking_ = false;
+  return sdm_.load(bytes, size, error);
+}
+
+bool FaceTracker::loadDetector(const uint8_t* bytes, size_t size, std::string* error) {
+  return detector_.load(bytes, size, error);
+}
+
+float FaceTracker::acquireThreshold() const {
+  return options_.acquireThreshold >= 0 ? options_.acquireThreshold : sdm_.confidenceThreshold();
+}
+
+float FaceTracker::keepThreshold() const {
+  return options_.keepThreshold >= 0 ? options_.keepThreshold : 0.6f * acquireThreshold();
+}
+
+// Rejects shapes that cannot be a visible face: degenerate, tiny, or centred outside the frame.
+bool FaceTracker::plausible(const Shape68& shape, const GrayView& frame) const {
+  float cx = 0, cy = 0;
+  for (const Point2& p : shape.p) {
+    if (!std::isfinite(p.x) || !std::isfinite(p.y)) return false;
+    cx += p.x;
+    cy += p.y;
+  }
+  cx /= kNumLandmarks;
+  cy /= kNumLandmarks;
+  const float eye = std::hypot(shape.p[45].x - shape.p[36].x, shape.p[45].y - shape.p[36].y);
+  return eye >= options_.minEyeDistance && cx >= 0 && cy >= 0 && cx < frame.width && cy < frame.height;
+}
+
+const FrameResult& FaceTracker::process(const GrayView& frame) {
+  pyramid_.build(frame);
+  if (tracking_) {
+    Shape68 shape = fitter_.initialFromShape(previous_);
+    const float conf = fitter_.fit(pyramid_, shape);
+    if (conf >= keepThreshold() && plausible(shape, frame)) {
+      finish(frame, shape, conf, TrackMode::Tracked);
+      return result_;
+    }
+    tracking_ = false;  // lost: re-detect on this very frame rather than drift
+  }
+  if (!detectAndFit(frame)) result_ = FrameResult{};
+  return result_;
+}
+
+// Fits every detection (largest/strongest first) and keeps the first that passes the threshold.
+bool FaceTracker::detectAndFit(const GrayView& frame) {
+  detector_.detect(frame, options_.detect, boxes_);
+  for (const FaceBox& fb : boxes_) {
+    Shape68 shape = fitter_.initialFromBox(Box{fb.x, fb.y, fb.w, fb.h}, sdm_.detectorBoxPrior());
+    const float conf = fitter_.fit(pyramid_, shape);
+    if (conf >= acquireThreshold() && plausible(shape, frame)) {
+      finish(frame, shape, conf, TrackMode::Detected);
+      return true;
+    }
+  }
+  return false;
+}
+
+const FrameResult& FaceTracker::fitBox(const GrayView& frame, const Box& box, bool detectorPrior) {
+  pyramid_.build(frame);
+  Shape68 shape = fitter_.initialFromBox(box, detectorPrior ? sdm_.detectorBoxPrior() : sdm_.gtBoxPrior());
+  const float conf = fitter_.fit(pyramid_, shape);
+  const bool keep = tracking_;
+  finish(frame, shape, conf, TrackMode::Detected);
+  result_.face = conf >= acquireThreshold();
+  tracking_ = keep;
+  return result_;
+}
+
+void FaceTracker::finish(const GrayView& frame, const Shape68& shape, float confidence, TrackMode mode) {
+  result_.face = true;
+  result_.mode = mode;
+  result_.confidence = confidence;
+  result_.landmarks = shape;
+  float x0 = shape.p[0].x, y0 = shape.p[0].y, x1 = x0, y1 = y0;
+  for (const Point2& p : shape.p) {
+    x0 = std::fmin(x0, p.x); y0 = std::fmin(y0, p.y);
+    x1 = std::fmax(x1, p.x); y1 = std::fmax(y1, p.y);
+  }
+  result_.box = Box{x0, y0, x1 - x0, y1 - y0};
+  previous_ = shape;
+  tracking_ = true;
+  solvePose(frame);
+}
+
+void FaceTracker::solvePose(const GrayView& frame) {
+  for (int i = 0; i < kNumLandmarks; ++i) {
+    image2d_[2 * i] = result_.landmarks.p[i].x;
+    image2d_[2 * i + 1] = result_.landmarks.p[i].y;
+  }
+  const CameraIntrinsics k = haveIntrinsics_ ? intrinsics_ : intrinsicsFromImageSize(frame.width, frame.height);
+  PoseCV cv{};
+  if (solveEpnp(object3d_, image2d_, kNumLandmarks, k, cv))
+    result_.pose = toThreeConvention(cv);
+  else
+    result_.pose = HeadPose{};
+}
+
+}  // namespace aumotion

@@ -1,0 +1,70 @@
+// Per-frame face tracking: detect (first frame, after a loss) -> SDM fit/track -> confidence -> EPnP.
+#pragma once
+#include <string>
+#include <vector>
+#include "epnp.hpp"
+#include "face_detector.hpp"
+#include "sdm_model.hpp"
+
+namespace aumotion {
+
+struct TrackerOptions {
+  // Confidence to accept a fit started from a detection, and to keep tracking (hysteresis: a face
+  // being tracked may dip on a blink or a fast turn without being dropped).
+  float acquireThreshold = -1;  // < 0: the model's calibrated threshold
+  float keepThreshold = -1;     // < 0: 0.6 x the acquire threshold
+  float minEyeDistance = 10;    // pixels; a smaller "face" is treated as lost
+  DetectOptions detect;
+};
+
+enum class TrackMode { None = 0, Detected = 1, Tracked = 2 };
+
+struct FrameResult {
+  bool face = false;
+  TrackMode mode = TrackMode::None;
+  float confidence = 0;
+  Box box;  // bounding box of the 68 landmarks
+  Shape68 landmarks;
+  HeadPose pose{};
+};
+
+class FaceTracker {
+ public:
+  FaceTracker();
+  bool loadSdm(const uint8_t* bytes, size_t size, std::string* error);
+  bool loadDetector(const uint8_t* bytes, size_t size, std::string* error);
+  bool ready() const { return sdm_.loaded() && detector_.loaded(); }
+  TrackerOptions& options() { return options_; }
+  void setIntrinsics(const CameraIntrinsics& k) { intrinsics_ = k; haveIntrinsics_ = true; }
+  void reset() { tracking_ = false; }
+
+  // One video frame: tracks from the previous frame when possible, else detects.
+  const FrameResult& process(const GrayView& frame);
+  // One fit from a given box (evaluation, or a caller with its own detector). No tracking state.
+  const FrameResult& fitBox(const GrayView& frame, const Box& box, bool detectorPrior);
+  const FrameResult& result() const { return result_; }
+
+ private:
+  float acquireThreshold() const;
+  float keepThreshold() const;
+  bool plausible(const Shape68& shape, const GrayView& frame) const;
+  bool detectAndFit(const GrayView& frame);
+  void finish(const GrayView& frame, const Shape68& shape, float confidence, TrackMode mode);
+  void solvePose(const GrayView& frame);
+
+  SdmModel sdm_;
+  FaceDetector detector_;
+  SdmFitter fitter_;
+  TrackerOptions options_;
+  CameraIntrinsics intrinsics_{};
+  bool haveIntrinsics_ = false;
+  GrayPyramid pyramid_;
+  std::vector<FaceBox> boxes_;
+  bool tracking_ = false;
+  Shape68 previous_;
+  FrameResult result_;
+  double object3d_[kNumLandmarks * 3];
+  double image2d_[kNumLandmarks * 2];
+};
+
+}  // namespace aumotion

@@ -1,0 +1,60 @@
+// SIFT-like HOG descriptors sampled around landmarks in the shape's own similarity frame.
+//
+// Each landmark gets a square patch whose side is `patchSize` canonical units (the mean shape's
+// units, where the outer eye corners are 1.0 apart), rotated and scaled with the current shape,
+// so the descriptor does not change with face size or in-plane rotation. The patch is resampled
+// on a 18x18 grid from the pyramid level whose pixel pitch matches the grid pitch (no aliasing
+// for large patches), gradients from central differences on the inner 16x16, binned into 4x4
+// cells x 8 signed orientations with bilinear spatial / linear orientation interpolation and a
+// Gaussian window, then L2-normalised, clipped at 0.2 and renormalised (as in SIFT).
+// The same code runs in the browser (WASM) and in training (native), so features match exactly.
+#pragma once
+#include <vector>
+#include "geometry.hpp"
+#include "image.hpp"
+
+namespace aumotion {
+
+constexpr int kHogGrid = 16;               // gradient samples per patch side
+constexpr int kHogCells = 4;               // cells per patch side
+constexpr int kHogBins = 8;                // signed orientation bins
+constexpr int kHogDims = kHogCells * kHogCells * kHogBins;  // 128 per landmark
+
+// Dyadic image pyramid, rebuilt per frame into reused buffers.
+class GrayPyramid {
+ public:
+  static constexpr int kMaxLevels = 6;
+  void build(const GrayView& base);
+  int levels() const { return levels_; }
+  const GrayView& level(int i) const { return views_[i]; }
+
+ private:
+  GrayImage images_[kMaxLevels];  // level 0 is a view of the input, not a copy
+  GrayView views_[kMaxLevels];
+  int levels_ = 0;
+};
+
+class HogExtractor {
+ public:
+  HogExtractor();
+  // Writes n * kHogDims floats to `out`. `frame` maps canonical units to image pixels (its
+  // rotation and scale orient the patches); `points` are the landmark positions in pixels.
+  void extract(const GrayPyramid& pyr, const Point2* points, int n, const Similarity& frame, float patchSize,
+               float* out);
+
+ private:
+  void sample(const GrayView& img, Point2 centre, Point2 ux, Point2 uy);
+  void describe(const GrayView& img, Point2 centre, Point2 ux, Point2 uy, float* out);
+  // Where each gradient sample votes: 4 cells (offsets into hist_, in floats) with bilinear x
+  // Gaussian weights. Cells outside the patch point at a scratch cell, so voting has no branches.
+  struct Tap {
+    int cell[4];
+    float weight[4];
+  };
+  static constexpr int kScratchCell = kHogDims;
+  Tap taps_[kHogGrid * kHogGrid];
+  float hist_[kHogDims + kHogBins];
+  float samples_[(kHogGrid + 2) * (kHogGrid + 2)];
+};
+
+}  // namespace aumotion

@@ -1,0 +1,95 @@
+// Node-only frame source: decodes images and videos to RGBA with the system's ffmpeg/ffprobe.
+// Frames are streamed (one frame of memory at a time), so long videos stay bounded.
+import { spawn, spawnSync } from 'node:child_process';
+import { statSync } from 'node:fs';
+
+export class MediaError extends Error {
+  constructor(message, code) {
+    super(message);
+    this.name = 'MediaError';
+    this.code = code;
+  }
+}
+
+let ffmpegChecked = null;
+/** Throws a MediaError naming the missing tool when ffmpeg/ffprobe are not installed. */
+export function requireFfmpeg() {
+  if (ffmpegChecked === null) {
+    ffmpegChecked = ['ffmpeg', 'ffprobe'].every((tool) => spawnSync(tool, ['-version'], { stdio: 'ignore' }).status === 0);
+  }
+  if (!ffmpegChecked) throw new MediaError('ffmpeg and ffprobe are needed to decode media: install ffmpeg (e.g. apt-get install ffmpeg)', 'NO_FFMPEG');
+}
+
+/** Width, height, fps and frame count of the first video stream of `path`. */
+export function probe(path) {
+  requireFfmpeg();
+  let size;
+  try {
+    size = statSync(path).size;
+  } catch {
+    throw new MediaError(`${path}: no such file`, 'NOT_FOUND');
+  }
+  if (size === 0) throw new MediaError(`${path}: the file is empty`, 'EMPTY');
+  const r = spawnSync('ffprobe', ['-v', 'error', '-select_streams', 'v:0', '-show_entries',
+    'stream=width,height,avg_frame_rate,r_frame_rate,nb_frames,codec_name:format=duration,format_name', '-of', 'json', path], { encoding: 'utf8' });
+  let info;
+  try {
+    info = JSON.parse(r.stdout || '{}');
+  } catch {
+    info = {};
+  }
+  const stream = info.streams?.[0];
+  if (r.status !== 0 || !info.format) throw new MediaError(`${path}: not a readable image or video (${firstLine(r.stderr) || 'unknown format'})`, 'NOT_MEDIA');
+  if (!stream || !stream.width) throw new MediaError(`${path}: the file has no video track`, 'NO_VIDEO');
+  const fps = ratio(stream.avg_frame_rate) || ratio(stream.r_frame_rate) || 0;
+  const isImage = /image2|png_pipe|jpeg_pipe|webp_pipe|bmp_pipe|tiff_pipe|gif/.test(info.format.format_name ?? '') && !(Number(stream.nb_frames) > 1);
+  const duration = Number(info.format.duration) || 0;
+  const frames = isImage ? 1 : Number(stream.nb_frames) || Math.round(duration * fps) || 0;
+  return { width: stream.width, height: stream.height, fps: isImage ? 0 : fps, frames, codec: stream.codec_name, isImage };
+}
+
+function ratio(s) {
+  const [a, b] = String(s ?? '').split('/').map(Number);
+  return b ? a / b : Number(a) || 0;
+}
+
+function firstLine(s) {
+  return String(s ?? '').trim().split('\n')[0];
+}
+
+/**
+ * Async iterator over RGBA frames: { index, time (ms), data (Uint8Array, reused), width, height }.
+ * Throws MediaError if ffmpeg fails (corrupt data, unsupported codec) before the end.
+ */
+export async function* decodeFrames(path, info = probe(path)) {
+  const { width, height } = info;
+  const frameBytes = width * height * 4;
+  const proc = spawn('ffmpeg', ['-v', 'error', '-nostdin', '-i', path, '-map', '0:v:0', '-vsync', 'passthrough', '-f', 'rawvideo', '-pix_fmt', 'rgba', 'pipe:1'], { stdio: ['ignore', 'pipe', 'pipe'] });
+  let stderr = '';
+  proc.stderr.on('data', (d) => { if (stderr.length < 4096) stderr += d; });
+  const exited = new Promise((resolve) => proc.on('close', (code) => resolve(code)));
+  const frame = new Uint8Array(frameBytes);
+  let filled = 0, index = 0;
+  const dt = info.fps > 0 ? 1000 / info.fps : 0;
+  try {
+    for await (const chunk of proc.stdout) {
+      let off = 0;
+      while (off < chunk.length) {
+        const n = Math.min(frameBytes - filled, chunk.length - off);
+        frame.set(chunk.subarray(off, off + n), filled);
+        filled += n;
+        off += n;
+        if (filled === frameBytes) {
+          yield { index, time: index * dt, data: frame, width, height };
+          index++;
+          filled = 0;
+        }
+      }
+    }
+  } finally {
+    if (proc.exitCode === null) proc.kill('SIGKILL');
+  }
+  const code = await exited;
+  if (code !== 0 && index === 0) throw new MediaError(`${path}: cannot decode (${firstLine(stderr) || `ffmpeg exit ${code}`})`, 'DECODE');
+  if (index === 0) throw new MediaError(`${path}: no frames could be decoded`, 'DECODE');
+}
