@@ -126,20 +126,28 @@ test('a truncated or corrupt model is a clear error, not a crash', async () => {
 test('memory stays flat over many frames (no per-frame allocation)', async () => {
   const { loadCore } = await import('../web/src/core.js');
   const core = await loadCore();
-  const W = 320, H = 240;
   const img = samplePhoto(6);
   tracker.reset();
-  const first = tracker.process(img.data, img.width, img.height);
-  const face = Array.from(first.box);
-  const { sims } = syntheticClip(img, face, 8);
-  const frames = sims.map((s) => warpFrame(img, { ...s, a: s.a * 2, b: s.b * 2 }, W, H));
+  const f0 = tracker.process(img.data, img.width, img.height);
+  const W = 320, H = 240, s = f0.box[2] / 90;
+  const cx = f0.box[0] + f0.box[2] / 2, cy = f0.box[1] + f0.box[3] / 2;
+  const frames = [0, 1, 2, 3, 4, 5, 6, 7].map((i) => warpFrame(img, { a: s, b: 0, tx: cx - s * (W / 2 + 3 * i), ty: cy - s * H / 2 }, W, H));
+  tracker.reset();
   for (let i = 0; i < 50; i++) tracker.process(frames[i % 8], W, H, i);
   const wasmBefore = core.HEAPU8.length;
   global.gc?.();
   const heapBefore = process.memoryUsage().heapUsed;
-  for (let i = 0; i < 3000; i++) tracker.process(frames[i % 8], W, H, i);
+  let tracked = 0;
+  for (let i = 0; i < 1500; i++) if (tracker.process(frames[pingPong(i)], W, H, i).mode === "tracked") tracked++;
   global.gc?.();
+  assert.ok(tracked > 1400, `tracked ${tracked} of 1500`);
   assert.equal(core.HEAPU8.length, wasmBefore, 'WASM memory did not grow');
   const grown = process.memoryUsage().heapUsed - heapBefore;
-  assert.ok(grown < 8 * 1024 * 1024, `JS heap grew by ${grown} bytes over 3000 frames`);
+  assert.ok(grown < 8 * 1024 * 1024, `JS heap grew by ${grown} bytes over 1500 frames`);
 });
+
+// 0,1,...,7,6,...,1,0,1,...: the face moves 3 px a frame, never jumps.
+function pingPong(i) {
+  const k = i % 14;
+  return k < 8 ? k : 14 - k;
+}

@@ -94,3 +94,19 @@ def rgb_to_gray(rgb):
     """The runtime's RGBA->luma conversion (BT.601, 14-bit fixed point), bit-exact."""
     r, g, b = (rgb[..., i].astype(np.uint32) for i in range(3))
     return ((r * 4899 + g * 9617 + b * 1868 + 8192) >> 14).astype(np.uint8)
+
+
+if hasattr(lib, "au_train_crop"):
+    lib.au_train_crop.argtypes = [_u8p, ctypes.c_int, ctypes.c_int, _f32p, ctypes.c_int, _u8p]
+    lib.au_train_crop.restype = ctypes.c_int
+
+
+def crop_face(rgba, landmarks, size):
+    """The runtime's aligned face crop (size x size x 3 RGB uint8) of an RGBA HxWx4 frame."""
+    rgba = np.ascontiguousarray(rgba, np.uint8)
+    h, w = rgba.shape[:2]
+    lm = np.ascontiguousarray(landmarks, np.float32)
+    out = np.empty((size, size, 3), np.uint8)
+    if lib.au_train_crop(_ptr(rgba, _u8p), w, h, _ptr(lm, _f32p), size, _ptr(out, _u8p)) != 0:
+        raise ValueError("au_train_crop rejected its arguments")
+    return out

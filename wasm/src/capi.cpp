@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 #include <vector>
+#include "face_crop.hpp"
 #include "face_tracker.hpp"
 
 using namespace aumotion;
@@ -28,6 +29,7 @@ struct Handle {
   std::vector<uint8_t> frame;  // RGBA or gray input written by the caller, reused across frames
   GrayImage gray;
   float result[kResSize] = {};
+  std::vector<uint8_t> crop;   // last aligned face crop, RGB
   std::string error;
 };
 
@@ -37,7 +39,7 @@ void writeResult(Handle& h, const FrameResult& r) {
   o[kResFace] = r.face ? 1.f : 0.f;
   o[kResMode] = float(int(r.mode));
   o[kResConfidence] = r.confidence;
-  if (!r.face) return;
+  if (r.mode == TrackMode::None) return;  // fitBox reports its fit even when rejected (face = 0)
   o[kResBox] = r.box.x; o[kResBox + 1] = r.box.y; o[kResBox + 2] = r.box.w; o[kResBox + 3] = r.box.h;
   std::memcpy(o + kResLandmarks, r.landmarks.p, sizeof(r.landmarks.p));
   std::memcpy(o + kResQuaternion, r.pose.quaternion, 4 * sizeof(float));
@@ -76,13 +78,21 @@ const char* au_tracker_error(void* p) { return p ? static_cast<Handle*>(p)->erro
 // Loading copies nothing the caller must keep: `bytes` may be freed afterwards.
 int au_tracker_load_sdm(void* p, const uint8_t* bytes, int size) {
   auto* h = static_cast<Handle*>(p);
-  if (!h || !bytes || size <= 0) return kErrArgs;
+  if (!h) return kErrArgs;
+  if (!bytes || size <= 0) {
+    h->error = "SDM model: the file is empty";
+    return kErrModel;
+  }
   return h->tracker.loadSdm(bytes, size_t(size), &h->error) ? kOk : kErrModel;
 }
 
 int au_tracker_load_detector(void* p, const uint8_t* bytes, int size) {
   auto* h = static_cast<Handle*>(p);
-  if (!h || !bytes || size <= 0) return kErrArgs;
+  if (!h) return kErrArgs;
+  if (!bytes || size <= 0) {
+    h->error = "face detector: the file is empty";
+    return kErrModel;
+  }
   return h->tracker.loadDetector(bytes, size_t(size), &h->error) ? kOk : kErrModel;
 }
 
@@ -173,6 +183,18 @@ int au_solve_pose(const float* points, int w, int hgt, float* out) {
   std::memcpy(out + 7, hp.translation, 3 * sizeof(float));
   out[10] = hp.reprojRms;
   return kOk;
+}
+
+// Aligned RGB face crop (size x size x 3) of the current frame buffer from the last result's
+// landmarks (the AU regressor's input). Returns a pointer into the tracker, or null.
+uint8_t* au_tracker_crop(void* p, int w, int hgt, int channels, int size) {
+  auto* h = static_cast<Handle*>(p);
+  if (!h || h->result[kResFace] <= 0 || !validSize(w, hgt) || size < kCropMinSize || size > kCropMaxSize) return nullptr;
+  if (h->frame.size() < size_t(w) * size_t(hgt) * size_t(channels)) return nullptr;
+  h->crop.resize(size_t(size) * size * 3);
+  Shape68 lm;
+  std::memcpy(static_cast<void*>(lm.p), h->result + kResLandmarks, sizeof(lm.p));
+  return cropFace(h->frame.data(), w, hgt, channels, lm, size, h->crop.data()) ? h->crop.data() : nullptr;
 }
 
 const float* au_mean_face3d() { return kMeanFace3d; }

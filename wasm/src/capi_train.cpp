@@ -98,3 +98,17 @@ int au_train_detect(void* detector, const uint8_t* gray, int width, int height, 
 }
 
 }  // extern "C"
+
+#include "face_crop.hpp"
+
+extern "C" {
+
+// Aligned face crop (size x size x 3 RGB) of an RGBA frame from 68 landmarks (2*68 floats).
+int au_train_crop(const uint8_t* rgba, int width, int height, const float* landmarks, int size, uint8_t* out) {
+  if (!landmarks) return -1;
+  Shape68 s;
+  std::memcpy(static_cast<void*>(s.p), landmarks, sizeof(s.p));
+  return cropFace(rgba, width, height, 4, s, size, out) ? 0 : -1;
+}
+
+}  // extern "C"
