@@ -3,11 +3,11 @@
 // Exit codes: 0 all inputs processed, 1 at least one input failed (others still written), 2 usage.
 import { mkdirSync, statSync, writeFileSync } from 'node:fs';
 import { basename, extname, join } from 'node:path';
-import { createFaceTracker } from '../web/src/faceTracker.js';
+import { createAumotion } from '../web/src/pipeline.js';
 import { trackFile } from '../web/src/node/trackFile.js';
 
 const USAGE = `usage: aumotion track <image|video>... [-o out.json | -o dir/]
-  Tracks 68 landmarks and head pose in every frame (videos are decoded with ffmpeg).
+  Tracks 68 landmarks, head pose and 24 action units in every frame (videos are decoded with ffmpeg).
   One input: JSON to -o FILE (or stdout). Several inputs: -o DIR/ gets DIR/<basename>.json each.`;
 
 function parseArgs(argv) {
@@ -51,11 +51,11 @@ async function track(inputs, out) {
   const toDir = isDirTarget(out, inputs.length);
   if (inputs.length > 1 && !toDir) throw new UsageError('several inputs need -o DIR/');
   if (toDir) mkdirSync(out, { recursive: true });
-  const tracker = await createFaceTracker();
+  const pipeline = await createAumotion({ au: { threads: 1 } });
   let failed = 0;
   for (const input of inputs) {
     try {
-      const doc = await trackFile(tracker, input, { onProgress: progressBar(basename(input)) });
+      const doc = await trackFile(pipeline, input, { onProgress: progressBar(basename(input)) });
       const json = JSON.stringify(doc);
       if (toDir) writeFileSync(join(out, `${basename(input, extname(input))}.json`), json);
       else if (out) writeFileSync(out, json);
@@ -65,7 +65,7 @@ async function track(inputs, out) {
       process.stderr.write(`aumotion: ${err.message}\n`);
     }
   }
-  tracker.dispose();
+  await pipeline.dispose();
   return failed ? 1 : 0;
 }
 

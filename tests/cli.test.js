@@ -11,9 +11,11 @@ const CLI = join(ROOT, 'bin', 'aumotion.js');
 const run = (...args) => spawnSync(process.execPath, [CLI, ...args], { encoding: 'utf8', maxBuffer: 1 << 26 });
 
 function checkFrame(f) {
-  assert.deepEqual(Object.keys(f).sort(), ['box', 'confidence', 'face', 'index', 'landmarks', 'pose', 'time'].sort());
+  assert.deepEqual(Object.keys(f).sort(), ['aus', 'box', 'confidence', 'face', 'index', 'landmarks', 'pose', 'time'].sort());
   if (!f.face) return;
   assert.equal(f.landmarks.length, 68);
+  assert.equal(f.aus.length, 24);
+  assert.ok(f.aus.every((v) => v >= 0 && v <= 1));
   assert.ok(f.landmarks.every((p) => p.length === 2 && p.every(Number.isFinite)));
   assert.equal(f.box.length, 4);
   assert.equal(f.pose.quaternion.length, 4);

@@ -7,6 +7,7 @@ import { cpus, tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { createFaceTracker } from '../../web/src/faceTracker.js';
 import { loadCore } from '../../web/src/core.js';
+import { createAuRegressor, AU_INPUT_SIZE } from '../../web/src/auRegressor.js';
 import { ROOT, SHARED, HAVE_SHARED, HAVE_FFMPEG, samplePhoto, warpFrame } from '../helpers/fixtures.js';
 
 const W = 640, H = 480;
@@ -69,8 +70,23 @@ async function benchWasm(frames) {
     epnp.push(performance.now() - t0);
   }
   core._free(pts); core._free(out);
+  // Aligned crop (core) and AU inference (onnxruntime-web, wasm backend, one thread).
+  const regressor = await createAuRegressor({ threads: 1 });
+  const crop = [], au = [];
+  tracker.reset();
+  for (let i = 0; i < frames.length; i++) {
+    const fr = tracker.process(frames[i], W, H, i);
+    if (!fr.face) continue;
+    const t0 = performance.now();
+    const c = tracker.crop(AU_INPUT_SIZE);
+    const t1 = performance.now();
+    await regressor.run(c);
+    const t2 = performance.now();
+    if (i >= 5) { crop.push(t1 - t0); au.push(t2 - t1); }
+  }
+  await regressor.dispose();
   tracker.dispose();
-  return { track: stats(track), detectAndFit: stats(detect), epnp: stats(epnp) };
+  return { track: stats(track), detectAndFit: stats(detect), epnp: stats(epnp), crop: stats(crop), au: stats(au) };
 }
 
 function benchNative(frames) {
@@ -114,6 +130,12 @@ async function main() {
     '| clip | frames | WASM track median / p90 ms | WASM detect+fit median ms | native process mean ms | WASM EPnP median ms | native EPnP ms |',
     '|---|---|---|---|---|---|---|',
     ...rows.map((r) => `| ${r.name} | ${r.frames} | ${fmt(r.wasm.track.median)} / ${fmt(r.wasm.track.p90)} | ${fmt(r.wasm.detectAndFit.median)} | ${fmt(r.native?.processMean)} | ${fmt(r.wasm.epnp.median)} | ${fmt(r.native?.epnpMs)} |`),
+    '',
+    '## AU regressor (aligned 96 px crop in WASM, CNN in onnxruntime-web wasm, 1 thread, Node)',
+    '',
+    '| clip | crop median ms | AU inference median / p90 ms |',
+    '|---|---|---|',
+    ...rows.map((r) => `| ${r.name} | ${fmt(r.wasm.crop.median)} | ${fmt(r.wasm.au.median)} / ${fmt(r.wasm.au.p90)} |`),
     '',
     '"track" = a frame tracked from the previous one (the steady state); "detect+fit" = the first',
     'frame or a frame after a loss (face detector on the frame downscaled to 320 px, then the fit).',

@@ -1,5 +1,7 @@
 #include "face_detector.hpp"
 
+#include "byte_reader.hpp"
+
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
@@ -19,25 +21,6 @@ constexpr uint32_t kMaxStages = 1000, kMaxClassifiers = 100000, kMaxRectsPerFeat
 // OpenCV lowers every stage threshold by this when it reads a cascade (cascadedetect.cpp,
 // THRESHOLD_EPS), so windows whose stage sum equals the threshold pass.
 constexpr float kStageThresholdEps = 1e-5f;
-
-// CRC-32 as zlib.crc32 (reflected polynomial 0xEDB88320), one table lookup per byte.
-struct CrcTable {
-  uint32_t v[256];
-  CrcTable() {
-    for (uint32_t i = 0; i < 256; ++i) {
-      uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      v[i] = c;
-    }
-  }
-};
-
-uint32_t crc32Of(const uint8_t* data, size_t size) {
-  static const CrcTable table;
-  uint32_t c = 0xFFFFFFFFu;
-  for (size_t i = 0; i < size; ++i) c = table.v[(c ^ data[i]) & 0xFF] ^ (c >> 8);
-  return c ^ 0xFFFFFFFFu;
-}
 
 // Sequential little-endian reads. load() checks the exact file size before any of these run,
 // so they cannot overrun; memcpy keeps unaligned reads legal. (WASM and x86 are little-endian.)
@@ -268,7 +251,7 @@ bool FaceDetector::parse(const uint8_t* bytes, size_t size, std::string* error) 
                            " bytes, expected " + std::to_string(expected));
   uint32_t stored;
   std::memcpy(&stored, bytes + size - 4, 4);
-  if (crc32Of(bytes, size - 4) != stored) return fail(error, "checksum mismatch (corrupt file)");
+  if (crc32(bytes, size - 4) != stored) return fail(error, "checksum mismatch (corrupt file)");
 
   stages_.resize(nStages);
   uint64_t total = 0;
@@ -341,7 +324,7 @@ bool FaceDetector::featureValuesAreExactInts() const {
 // Window evaluation
 
 // Turns every stump's rectangles into offsets into an integral image with `stride` entries per
-// row, so evaluating a feature is 8–12 loads. Rebuilt only when the working width changes.
+// row, so evaluating a feature is 12 loads. Rebuilt only when the working width changes.
 void FaceDetector::compile(int stride) {
   stride_ = stride;
   cornerOffsets(1, 1, winW_ - 2, winH_ - 2, stride, normOfs_);

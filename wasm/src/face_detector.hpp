@@ -74,7 +74,7 @@ class FaceDetector {
   void groupCandidates(int minNeighbors, double eps);
 
   int winW_ = 0, winH_ = 0;
-  bool intWeights_ = false;  // every feature value is exactly computable in int (see parse())
+  bool intWeights_ = false;  // feature values are exact in int arithmetic (featureValuesAreExactInts)
   std::vector<Stage> stages_;
   std::vector<Stump> stumps_;
   std::vector<Rect> rects_;

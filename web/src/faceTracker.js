@@ -65,6 +65,17 @@ export class FaceTracker {
     return this._read(0);
   }
 
+  /**
+   * The aligned RGB face crop (size x size x 3) of the last processed frame, made from its
+   * landmarks by the core (the AU regressor's input). Null when the frame had no face. The
+   * returned view points into WASM memory: use it before the next call.
+   */
+  crop(size) {
+    if (!this._lastWidth) return null;
+    const ptr = this._core._au_tracker_crop(this._h, this._lastWidth, this._lastHeight, this._lastChannels, size);
+    return ptr ? this._core.HEAPU8.subarray(ptr, ptr + size * size * 3) : null;
+  }
+
   /** Forget the tracked face (next frame runs the detector). */
   reset() { this._core._au_tracker_reset(this._h); }
 
@@ -97,6 +108,9 @@ export class FaceTracker {
     const ptr = this._core._au_tracker_frame_buffer(this._h, width, height, channels);
     if (!ptr) throw new Error('aumotion: cannot allocate the frame buffer');
     this._core.HEAPU8.set(data, ptr); // HEAPU8 is re-read: memory may have grown
+    this._lastWidth = width;
+    this._lastHeight = height;
+    this._lastChannels = channels;
     return channels;
   }
 

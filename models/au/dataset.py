@@ -1,0 +1,18 @@
+"""The AU training set (.cache/au/, made by build_dataset.py and split by splits.py) in memory."""
+import numpy as np
+
+from splits import load
+
+
+def load_dataset():
+    d = load()
+    meta = d["meta"]
+    return {
+        "crops": np.ascontiguousarray(d["crops"]),  # ~50 KB a sample; random access needs RAM
+        "labels": meta["labels"].astype(np.float32),
+        "train_idx": np.asarray(d["train"], np.int64),
+        "val_idx": np.asarray(d["val"], np.int64),
+        "kind": meta["source"],
+        "clip": meta["clip"],
+        "frame": meta["frame"],
+    }

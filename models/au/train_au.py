@@ -1,0 +1,250 @@
+#!/usr/bin/env python3
+"""Train the compact AU regressor (24 action units, 0..1) on teacher-labelled aligned face crops.
+
+    python3 models/au/build_dataset.py        # teacher labels + our crops -> .cache/au/
+    python3 models/au/train_au.py             # -> models/au24.onnx + models/au24.metrics.json
+
+The crops come from the C++ core's cropFace (the same function the browser runs), made from our
+own SDM landmarks. The loss is the paper's joint Euclidean loss, sum over AUs of (y_hat - y)^2,
+with mild per-AU weights so rarely-moving AUs are not ignored.
+"""
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+sys.path.insert(0, str(HERE))
+from aus import AU_NAMES, LEFT_RIGHT as FLIP_PERMUTATION  # noqa: E402
+from dataset import load_dataset  # noqa: E402
+
+INPUT = 96
+
+
+def conv_bn(cin, cout, stride):
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+
+class AuNet(nn.Module):
+    """A small VGG-style net for 96x96 crops: 8 plain 3x3 convolutions, ~15 M multiply-adds.
+
+    Plain convolutions rather than MobileNet's depthwise ones: measured on these CPUs, they train
+    4x faster in PyTorch and run well in onnxruntime-web's SIMD kernels. The head keeps the 3x3
+    spatial layout (no global pooling) because where a feature is (left eye, mouth corner) matters.
+    """
+
+    def __init__(self, width=1.0):
+        super().__init__()
+        c = [max(8, int(v * width)) for v in (16, 24, 48, 96, 128)]
+        self.features = nn.Sequential(
+            conv_bn(3, c[0], 2),                          # 48
+            conv_bn(c[0], c[1], 2), conv_bn(c[1], c[1], 1),  # 24
+            conv_bn(c[1], c[2], 2), conv_bn(c[2], c[2], 1),  # 12
+            conv_bn(c[2], c[3], 2), conv_bn(c[3], c[3], 1),  # 6
+            conv_bn(c[3], c[4], 2))                        # 3
+        self.head = nn.Sequential(nn.Flatten(), nn.Dropout(0.2), nn.Linear(c[4] * 9, 24))
+
+    def forward(self, x):
+        return torch.sigmoid(self.head(self.features(x)))
+
+
+def augment(x, y, gen):
+    """Run-time-like perturbations on a batch of 128 px crops (N,3,128,128 float 0..1) -> 96 px."""
+    n = x.shape[0]
+    # Landmark jitter: small similarity perturbations of the crop.
+    ang = (torch.rand(n, generator=gen) - 0.5) * math.radians(12)
+    sc = 1 + (torch.rand(n, generator=gen) - 0.5) * 0.16
+    tx, ty = ((torch.rand(2, n, generator=gen) - 0.5) * 0.08)
+    theta = torch.zeros(n, 2, 3)
+    theta[:, 0, 0] = torch.cos(ang) * sc
+    theta[:, 0, 1] = -torch.sin(ang) * sc
+    theta[:, 1, 0] = torch.sin(ang) * sc
+    theta[:, 1, 1] = torch.cos(ang) * sc
+    theta[:, 0, 2], theta[:, 1, 2] = tx, ty
+    # Horizontal flip, with the Left/Right AUs swapped.
+    flip = torch.rand(n, generator=gen) < 0.5
+    theta[flip, 0, :] *= -1
+    theta[flip, 0, 2] *= -1
+    y = y.clone()
+    y[flip] = y[flip][:, FLIP_PERMUTATION]
+    grid = F.affine_grid(theta, (n, 3, INPUT, INPUT), align_corners=False)
+    x = F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
+    # Light and colour: gain, contrast, gamma, per-channel tint, sometimes gray.
+    gain = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.6
+    tint = 1 + (torch.rand(n, 3, 1, 1, generator=gen) - 0.5) * 0.2
+    mean = x.mean(dim=(1, 2, 3), keepdim=True)
+    contrast = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.5
+    x = ((x - mean) * contrast + mean) * gain * tint
+    x = x.clamp(1e-4, 1) ** (1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.5)
+    gray = torch.rand(n, generator=gen) < 0.1
+    x[gray] = x[gray].mean(1, keepdim=True).expand(-1, 3, -1, -1)
+    # Blur (webcam focus, motion) and sensor noise.
+    blur = torch.rand(n, generator=gen) < 0.3
+    if blur.any():
+        k = torch.tensor([1.0, 2.0, 1.0])
+        k = (k[:, None] * k[None, :] / 16).expand(3, 1, 3, 3)
+        x[blur] = F.conv2d(F.pad(x[blur], (1, 1, 1, 1), mode="replicate"), k, groups=3)
+    x = x + torch.randn(x.shape, generator=gen) * 0.02 * torch.rand(n, 1, 1, 1, generator=gen)
+    return x.clamp(0, 1), y
+
+
+def to_input(crops_u8):
+    """N,128,128,3 uint8 -> N,3,96,96 float, the plain (un-augmented) resize used for evaluation."""
+    x = torch.from_numpy(crops_u8).permute(0, 3, 1, 2).float() / 255
+    return F.interpolate(x, size=(INPUT, INPUT), mode="bilinear", align_corners=False, antialias=True)
+
+
+def evaluate(model, crops, labels, batch=256):
+    model.eval()
+    preds = []
+    with torch.no_grad():
+        for i in range(0, len(crops), batch):
+            preds.append(model(to_input(crops[i:i + batch])).numpy())
+    return np.concatenate(preds)
+
+
+def metrics(pred, y, train_mean):
+    se = ((pred - y) ** 2).sum(1)
+    base = ((train_mean[None] - y) ** 2).sum(1)
+    per_au = {}
+    for k, name in enumerate(AU_NAMES):
+        std = float(y[:, k].std())
+        entry = {"teacher_std": round(std, 4), "mae": round(float(np.abs(pred[:, k] - y[:, k]).mean()), 4),
+                 "pred_std": round(float(pred[:, k].std()), 4)}
+        if std > 0.05:
+            entry["pearson_r"] = round(float(np.corrcoef(pred[:, k], y[:, k])[0, 1]), 4)
+        per_au[name] = entry
+    return {"loss_sum_sq": round(float(se.mean()), 4), "baseline_train_mean_loss": round(float(base.mean()), 4),
+            "count": int(len(y)), "per_au": per_au}
+
+
+def export_onnx(model, path):
+    model.eval()
+    dummy = torch.zeros(1, 3, INPUT, INPUT)
+    torch.onnx.export(model, dummy, str(path), input_names=["crop"], output_names=["aus"], opset_version=17,
+                      dynamo=False)
+
+
+def test_vectors(model, count=3):
+    """Seeded pseudo-random inputs (an LCG that tests/au.test.js reproduces) and the outputs."""
+    state = 12345
+    vectors = []
+    for _ in range(count):
+        vals = np.empty(3 * INPUT * INPUT, np.float32)
+        for i in range(vals.size):
+            state = (state * 1103515245 + 12345) % 2 ** 31
+            vals[i] = (state >> 16) / 32768.0
+        with torch.no_grad():
+            out = model(torch.from_numpy(vals).reshape(1, 3, INPUT, INPUT)).numpy()[0]
+        vectors.append([round(float(v), 6) for v in out])
+    return {"lcg": "state = (state*1103515245 + 12345) mod 2^31; value = (state >> 16) / 32768; seed 12345",
+            "shape": [1, 3, INPUT, INPUT], "outputs": vectors}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--epochs", type=int, default=10)
+    ap.add_argument("--batch", type=int, default=128)
+    ap.add_argument("--lr", type=float, default=3e-3)
+    ap.add_argument("--width", type=float, default=1.0)
+    ap.add_argument("--limit", type=int, default=None)
+    ap.add_argument("--out", default=str(ROOT / "models" / "au24.onnx"))
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    torch.manual_seed(args.seed)
+    gen = torch.Generator().manual_seed(args.seed)
+    t0 = time.time()
+    data = load_dataset()
+    tr, va = data["train_idx"], data["val_idx"]
+    if args.limit:
+        tr = tr[: args.limit]
+    crops, labels = data["crops"], data["labels"].astype(np.float32)
+    ytr = labels[tr]
+    train_mean = ytr.mean(0)
+    std = ytr.std(0)
+    weights = torch.from_numpy(np.clip(0.15 / np.maximum(std, 0.02), 1.0, 3.0)).float()
+    print(f"train {len(tr)} / val {len(va)} samples; per-AU weights {np.round(weights.numpy(), 2).tolist()}", flush=True)
+
+    model = AuNet(args.width)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+    steps = args.epochs * math.ceil(len(tr) / args.batch)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=steps, pct_start=0.15)
+    vcrops, vlabels = crops[va], labels[va]
+    best = None
+    for epoch in range(args.epochs):
+        model.train()
+        order = tr[torch.randperm(len(tr), generator=gen).numpy()]
+        total, te = 0.0, time.time()
+        for i in range(0, len(order), args.batch):
+            idx = np.sort(order[i:i + args.batch])
+            x = torch.from_numpy(crops[idx]).permute(0, 3, 1, 2).float() / 255
+            x, y = augment(x, torch.from_numpy(labels[idx]), gen)
+            loss = (((model(x) - y) ** 2) * weights).sum(1).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += float(loss.detach()) * len(idx)
+        pred = evaluate(model, vcrops, vlabels)
+        m = metrics(pred, vlabels, train_mean)
+        print(f"epoch {epoch}: train weighted loss {total / len(order):.4f}  val loss {m['loss_sum_sq']:.4f} "
+              f"(baseline {m['baseline_train_mean_loss']:.4f})  {time.time() - te:.0f}s", flush=True)
+        if best is None or m["loss_sum_sq"] < best[0]:
+            best = (m["loss_sum_sq"], {k: v.clone() for k, v in model.state_dict().items()}, m)
+    model.load_state_dict(best[1])
+    export_onnx(model, args.out)
+    out = {"validation": best[2], "validation_by_source": by_source(model, data, va, train_mean),
+           "jitter_sum_abs_delta_per_frame": jitter(model, data, va),
+           "input": [3, INPUT, INPUT], "epochs": args.epochs, "train_samples": int(len(tr)),
+           "parameters": int(sum(p.numel() for p in model.parameters())),
+           "onnx_bytes": Path(args.out).stat().st_size, "train_seconds": round(time.time() - t0)}
+    Path(args.out).with_suffix(".metrics.json").write_text(json.dumps(out, indent=2) + "\n")
+    Path(args.out).with_suffix(".testvectors.json").write_text(json.dumps(test_vectors(model)) + "\n")
+    print(json.dumps({k: v for k, v in out.items() if k != "validation"}, indent=1))
+    print("val loss", best[0])
+
+
+def jitter(model, data, va):
+    """Frame-to-frame AU change on validation clips: ours vs the teacher's, on all consecutive
+    frames and on still stretches (where the teacher's own AUs change by < 0.05 in sum)."""
+    clips = data["clip"][va]
+    rows = []
+    for clip in np.unique(clips[clips != ""]):
+        idx = va[clips == clip]
+        idx = idx[np.argsort(data["frame"][idx])]
+        consecutive = np.diff(data["frame"][idx]) == 1
+        if consecutive.sum() < 5:
+            continue
+        pred = evaluate(model, data["crops"][idx], None)
+        y = data["labels"][idx]
+        dp = np.abs(np.diff(pred, axis=0)).sum(1)[consecutive]
+        dy = np.abs(np.diff(y, axis=0)).sum(1)[consecutive]
+        still = dy < 0.05
+        rows.append({"clip": str(clip), "pairs": int(consecutive.sum()), "ours_mean_abs_delta": round(float(dp.mean()), 4),
+                     "teacher_mean_abs_delta": round(float(dy.mean()), 4), "still_pairs": int(still.sum()),
+                     "ours_still": round(float(dp[still].mean()), 4) if still.any() else None,
+                     "teacher_still": round(float(dy[still].mean()), 4) if still.any() else None})
+    return rows
+
+
+def by_source(model, data, va, train_mean):
+    res = {}
+    kinds = data["kind"][va]
+    for kind in np.unique(kinds):
+        idx = va[kinds == kind]
+        pred = evaluate(model, data["crops"][idx], data["labels"][idx])
+        m = metrics(pred, data["labels"][idx].astype(np.float32), train_mean)
+        res[str(kind)] = {"loss_sum_sq": m["loss_sum_sq"], "baseline": m["baseline_train_mean_loss"], "count": m["count"]}
+    return res
+
+
+if __name__ == "__main__":
+    main()

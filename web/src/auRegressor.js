@@ -1,0 +1,73 @@
+// The AU regressor task: an aligned face crop (from the tracker's landmarks, made by the C++ core)
+// -> a compact CNN in onnxruntime-web -> an AuVector of 24 intensities in 0..1.
+//
+//   const regressor = await createAuRegressor();
+//   const aus = await regressor.run(cropRgb);   // Float32Array(24), reused between calls
+import * as ort from 'onnxruntime-web';
+import { AU_COUNT } from './auNames.js';
+import { loadBytes } from './assets.js';
+
+export const AU_MODEL_URL = new URL('../../models/au24.onnx', import.meta.url);
+/** Side of the crop the model expects (pixels); the tracker makes it with tracker.crop(). */
+export const AU_INPUT_SIZE = 96;
+
+function configureOrt({ threads, wasmPaths }) {
+  // Threads only where SharedArrayBuffer is usable (a cross-origin isolated page, or Node).
+  const isolated = globalThis.crossOriginIsolated === true || typeof process !== 'undefined';
+  ort.env.wasm.numThreads = threads ?? (isolated ? Math.min(4, globalThis.navigator?.hardwareConcurrency ?? 1) : 1);
+  ort.env.wasm.simd = true;
+  if (wasmPaths) ort.env.wasm.wasmPaths = wasmPaths;
+}
+
+export class AuRegressor {
+  constructor(session, size) {
+    this._session = session;
+    this.size = size;
+    this._input = new Float32Array(3 * size * size);
+    this._tensor = new ort.Tensor('float32', this._input, [1, 3, size, size]);
+    this._inputName = session.inputNames[0];
+    this._outputName = session.outputNames[0];
+    /** The AuVector of the last run (reused). */
+    this.aus = new Float32Array(AU_COUNT);
+  }
+
+  /** `crop`: size*size*3 RGB bytes from tracker.crop(). Returns this.aus. */
+  async run(crop) {
+    const n = this.size * this.size;
+    if (!crop || crop.length !== n * 3) throw new RangeError(`aumotion: the AU crop must be ${this.size}x${this.size} RGB (${n * 3} bytes), got ${crop?.length}`);
+    // HWC uint8 -> CHW float in [0, 1] (the training normalisation).
+    const x = this._input;
+    for (let i = 0, j = 0; i < n; i++, j += 3) {
+      x[i] = crop[j] / 255;
+      x[n + i] = crop[j + 1] / 255;
+      x[2 * n + i] = crop[j + 2] / 255;
+    }
+    const out = await this._session.run({ [this._inputName]: this._tensor });
+    const y = out[this._outputName].data;
+    for (let k = 0; k < AU_COUNT; k++) this.aus[k] = Math.min(1, Math.max(0, y[k]));
+    out[this._outputName].dispose?.();
+    return this.aus;
+  }
+
+  async dispose() {
+    await this._session?.release?.();
+    this._session = null;
+  }
+}
+
+/**
+ * @param {{ model?: string|URL|Uint8Array, threads?: number, wasmPaths?: string|object }} [opts]
+ */
+export async function createAuRegressor({ model, threads, wasmPaths } = {}) {
+  configureOrt({ threads, wasmPaths });
+  const bytes = await loadBytes(model ?? AU_MODEL_URL, 'AU model');
+  let session;
+  try {
+    session = await ort.InferenceSession.create(bytes, { executionProviders: ['wasm'], graphOptimizationLevel: 'all' });
+  } catch (err) {
+    throw new Error(`aumotion: the AU model cannot be loaded (${String(err.message ?? err).split('\n')[0]})`);
+  }
+  const dims = session.inputMetadata?.[0]?.shape;
+  const size = Array.isArray(dims) && typeof dims[2] === 'number' ? dims[2] : AU_INPUT_SIZE;
+  return new AuRegressor(session, size);
+}
