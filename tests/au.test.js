@@ -4,13 +4,20 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync, statSync } from 'node:fs';
 import { join } from 'node:path';
-import { createAuRegressor, AU_INPUT_SIZE } from '../web/src/auRegressor.js';
+import { createAuRegressor, AU_INPUT_SIZE, AU_MODEL_FLOAT_URL } from '../web/src/auRegressor.js';
 import { AU_NAMES } from '../web/src/auNames.js';
 import { createFaceTracker } from '../web/src/faceTracker.js';
 import { ROOT, samplePhoto } from './helpers/fixtures.js';
 
 const vectors = JSON.parse(readFileSync(join(ROOT, 'models', 'au24.testvectors.json'), 'utf8'));
 const regressor = await createAuRegressor({ threads: 1 });
+const floatRegressor = await createAuRegressor({ threads: 1, model: AU_MODEL_FLOAT_URL });
+
+async function runRaw(r, input) {
+  r._input.set(input);
+  const out = await r._session.run({ [r._inputName]: r._tensor });
+  return out[r._outputName].data;
+}
 
 // The LCG of models/au/train_au.py test_vectors(), as CHW floats.
 function lcgInputs(count, n) {
@@ -27,18 +34,25 @@ function lcgInputs(count, n) {
   return out;
 }
 
-test('the ONNX model is small and its outputs match PyTorch on the same inputs', async () => {
+test('the ONNX models are small; float matches PyTorch, int8 stays close to float', async () => {
   assert.ok(statSync(join(ROOT, 'models', 'au24.onnx')).size <= 5 * 1024 * 1024, 'model <= 5 MB');
+  assert.ok(statSync(join(ROOT, 'models', 'au24.int8.onnx')).size <= 1024 * 1024, 'int8 model <= 1 MB');
   assert.equal(regressor.size, AU_INPUT_SIZE);
   const n = 3 * AU_INPUT_SIZE * AU_INPUT_SIZE;
   const inputs = lcgInputs(vectors.outputs.length, n);
   for (let c = 0; c < inputs.length; c++) {
-    regressor._input.set(inputs[c]);
-    const out = await regressor._session.run({ [regressor._inputName]: regressor._tensor });
-    const y = out[regressor._outputName].data;
+    const y = await runRaw(floatRegressor, inputs[c]);
     assert.equal(y.length, AU_NAMES.length);
     for (let k = 0; k < y.length; k++) assert.ok(Math.abs(y[k] - vectors.outputs[c][k]) < 1e-4, `vector ${c} AU ${AU_NAMES[k]}: ${y[k]} vs ${vectors.outputs[c][k]}`);
   }
+  // On a real crop the int8 model agrees with the float one to a few hundredths.
+  const tracker = await createFaceTracker({ options: { detectorMaxInputSide: 960 } });
+  const img = samplePhoto(6);
+  assert.ok(tracker.process(img.data, img.width, img.height).face);
+  const crop = tracker.crop(AU_INPUT_SIZE);
+  const a = Array.from(await floatRegressor.run(crop)), b = Array.from(await regressor.run(crop));
+  const maxDiff = Math.max(...a.map((v, k) => Math.abs(v - b[k])));
+  assert.ok(maxDiff < 0.06, `int8 vs float max AU difference ${maxDiff}`);
 });
 
 test('AUs of a real face crop are finite, in 0..1, and the crop API checks its input', async () => {

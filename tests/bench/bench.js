@@ -2,12 +2,14 @@
 // `npm run bench`: per-stage cost of the tracker on 640x480 frames, WASM (Node) and native, on the
 // same frames. Writes docs/BENCHMARKS.md (regenerated, never hand-edited).
 import { spawnSync } from 'node:child_process';
-import { existsSync, mkdtempSync, rmSync, writeFileSync } from 'node:fs';
+import { createServer } from 'node:http';
+import { existsSync, mkdtempSync, readFileSync, rmSync, statSync, writeFileSync } from 'node:fs';
+import { extname, normalize } from 'node:path';
 import { cpus, tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { createFaceTracker } from '../../web/src/faceTracker.js';
 import { loadCore } from '../../web/src/core.js';
-import { createAuRegressor, AU_INPUT_SIZE } from '../../web/src/auRegressor.js';
+import { createAuRegressor, AU_INPUT_SIZE, AU_MODEL_FLOAT_URL } from '../../web/src/auRegressor.js';
 import { ROOT, SHARED, HAVE_SHARED, HAVE_FFMPEG, samplePhoto, warpFrame } from '../helpers/fixtures.js';
 
 const W = 640, H = 480;
@@ -72,7 +74,8 @@ async function benchWasm(frames) {
   core._free(pts); core._free(out);
   // Aligned crop (core) and AU inference (onnxruntime-web, wasm backend, one thread).
   const regressor = await createAuRegressor({ threads: 1 });
-  const crop = [], au = [];
+  const floatRegressor = await createAuRegressor({ threads: 1, model: AU_MODEL_FLOAT_URL });
+  const crop = [], au = [], auFloat = [];
   tracker.reset();
   for (let i = 0; i < frames.length; i++) {
     const fr = tracker.process(frames[i], W, H, i);
@@ -82,11 +85,14 @@ async function benchWasm(frames) {
     const t1 = performance.now();
     await regressor.run(c);
     const t2 = performance.now();
-    if (i >= 5) { crop.push(t1 - t0); au.push(t2 - t1); }
+    await floatRegressor.run(c);
+    const t3 = performance.now();
+    if (i >= 5) { crop.push(t1 - t0); au.push(t2 - t1); auFloat.push(t3 - t2); }
   }
   await regressor.dispose();
+  await floatRegressor.dispose();
   tracker.dispose();
-  return { track: stats(track), detectAndFit: stats(detect), epnp: stats(epnp), crop: stats(crop), au: stats(au) };
+  return { track: stats(track), detectAndFit: stats(detect), epnp: stats(epnp), crop: stats(crop), au: stats(au), auFloat: stats(auFloat) };
 }
 
 function benchNative(frames) {
@@ -106,18 +112,58 @@ function benchNative(frames) {
   }
 }
 
+const MIME = { '.html': 'text/html', '.js': 'text/javascript', '.mjs': 'text/javascript', '.wasm': 'application/wasm', '.json': 'application/json' };
+
+// Static server for the repository (cross-origin isolated, like the app's dev server) plus the
+// bench frames at /frames.rgba. Loopback only.
+function serve(frames) {
+  const body = Buffer.concat(frames.map((f) => Buffer.from(f)));
+  const server = createServer((req, res) => {
+    const headers = { 'Cross-Origin-Opener-Policy': 'same-origin', 'Cross-Origin-Embedder-Policy': 'require-corp' };
+    const path = decodeURIComponent(new URL(req.url, 'http://x').pathname);
+    if (path === '/frames.rgba') return res.writeHead(200, { ...headers, 'Content-Type': 'application/octet-stream' }).end(body);
+    const file = normalize(join(ROOT, path));
+    if (!file.startsWith(ROOT) || !existsSync(file) || statSync(file).isDirectory()) return res.writeHead(404, headers).end();
+    res.writeHead(200, { ...headers, 'Content-Type': MIME[extname(file)] ?? 'application/octet-stream' }).end(readFileSync(file));
+  });
+  return new Promise((resolve) => server.listen(0, '127.0.0.1', () => resolve(server)));
+}
+
+async function benchChromium(frames) {
+  if (!existsSync('/usr/bin/chromium')) return null;
+  const { chromium } = await import('playwright-core');
+  const server = await serve(frames);
+  const browser = await chromium.launch({ executablePath: '/usr/bin/chromium', args: ['--no-sandbox', '--disable-background-networking', '--use-angle=swiftshader', '--enable-unsafe-swiftshader'] });
+  try {
+    const out = {};
+    for (const threads of [1, 2]) {
+      const page = await browser.newPage();
+      await page.goto(`http://127.0.0.1:${server.address().port}/tests/bench/browser-bench.html`);
+      await page.waitForFunction(() => window.benchReady === true);
+      out[threads] = await page.evaluate((o) => window.runBench(o), { width: W, height: H, count: frames.length, threads });
+      await page.close();
+    }
+    return { version: browser.version(), ...out };
+  } finally {
+    await browser.close();
+    server.close();
+  }
+}
+
 const fmt = (v) => (v == null ? 'n/a' : v < 0.1 ? v.toFixed(4) : v.toFixed(2));
 
 async function main() {
-  const sets = HAVE_SHARED && HAVE_FFMPEG
+  const quick = process.argv.includes('--quick'); // smoke run: few synthetic frames, no report
+  const sets = quick ? [{ name: 'synthetic', frames: syntheticFrames(12) }] : HAVE_SHARED && HAVE_FFMPEG
     ? CLIPS.map((c) => ({ name: c, frames: decodeScaled(c, 150) }))
     : [{ name: 'synthetic (sample6.jpg, pan/zoom/roll)', frames: syntheticFrames(120) }];
   const rows = [];
   for (const set of sets) {
     const wasm = await benchWasm(set.frames);
     const native = benchNative(set.frames);
-    rows.push({ name: set.name, frames: set.frames.length, wasm, native });
-    console.log(set.name, JSON.stringify({ wasm, native }));
+    const browser = await benchChromium(set.frames);
+    rows.push({ name: set.name, frames: set.frames.length, wasm, native, browser });
+    console.log(set.name, JSON.stringify({ wasm, native, browser }));
   }
   const lines = [
     '# Benchmarks',
@@ -133,15 +179,22 @@ async function main() {
     '',
     '## AU regressor (aligned 96 px crop in WASM, CNN in onnxruntime-web wasm, 1 thread, Node)',
     '',
-    '| clip | crop median ms | AU inference median / p90 ms |',
-    '|---|---|---|',
-    ...rows.map((r) => `| ${r.name} | ${fmt(r.wasm.crop.median)} | ${fmt(r.wasm.au.median)} / ${fmt(r.wasm.au.p90)} |`),
+    '| clip | crop median ms | AU int8 (shipped default) median / p90 ms | AU float32 median / p90 ms |',
+    '|---|---|---|---|',
+    ...rows.map((r) => `| ${r.name} | ${fmt(r.wasm.crop.median)} | ${fmt(r.wasm.au.median)} / ${fmt(r.wasm.au.p90)} | ${fmt(r.wasm.auFloat.median)} / ${fmt(r.wasm.auFloat.p90)} |`),
+    '',
+    '## The same stages in headless Chromium (WASM; onnxruntime-web with 1 and 2 threads, page cross-origin isolated)',
+    '',
+    '| clip | Chromium | track median ms | crop ms | AU int8 median ms (1 thr / 2 thr) | AU float32 median ms (1 thr / 2 thr) | cold load ms (1 thr) |',
+    '|---|---|---|---|---|---|---|',
+    ...rows.filter((r) => r.browser).map((r) => `| ${r.name} | ${r.browser.version} | ${fmt(r.browser[1].track.median)} | ${fmt(r.browser[1].crop.median)} | ${fmt(r.browser[1].au.median)} / ${fmt(r.browser[2].au.median)} | ${fmt(r.browser[1].auFloat.median)} / ${fmt(r.browser[2].auFloat.median)} | ${fmt(r.browser[1].coldLoadMs)} |`),
     '',
     '"track" = a frame tracked from the previous one (the steady state); "detect+fit" = the first',
     'frame or a frame after a loss (face detector on the frame downscaled to 320 px, then the fit).',
     'Native "process" averages all frames, including the first detection.',
     '',
   ];
+  if (quick) return;
   writeFileSync(join(ROOT, 'docs', 'BENCHMARKS.md'), lines.join('\n'));
   console.log('wrote docs/BENCHMARKS.md');
 }

@@ -7,7 +7,10 @@ import * as ort from 'onnxruntime-web';
 import { AU_COUNT } from './auNames.js';
 import { loadBytes } from './assets.js';
 
-export const AU_MODEL_URL = new URL('../../models/au24.onnx', import.meta.url);
+// The int8 model is the default: about 1.6x faster in onnxruntime-web and 3.7x smaller, for a
+// validation loss within 0.001 of the float model (models/MODEL_CARD_au24.md).
+export const AU_MODEL_URL = new URL('../../models/au24.int8.onnx', import.meta.url);
+export const AU_MODEL_FLOAT_URL = new URL('../../models/au24.onnx', import.meta.url);
 /** Side of the crop the model expects (pixels); the tracker makes it with tracker.crop(). */
 export const AU_INPUT_SIZE = 96;
 

@@ -1,0 +1,57 @@
+#!/usr/bin/env python3
+"""Int8 quantisation of au24.onnx (static, QDQ, per-channel weights, calibrated on 200 training
+crops) -> models/au24.int8.onnx, the model the runtime loads by default. Records the accuracy cost
+(validation loss of both) in models/au24.metrics.json; speed of both is in docs/BENCHMARKS.md.
+
+    python3 models/au/quantize.py
+"""
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+sys.path.insert(0, str(HERE))
+from dataset import load_dataset  # noqa: E402
+from train_au import to_input  # noqa: E402
+
+
+class Calibration(CalibrationDataReader):
+    def __init__(self, crops):
+        self.batches = iter([{"crop": to_input(crops[i:i + 1]).numpy()} for i in range(len(crops))])
+
+    def get_next(self):
+        return next(self.batches, None)
+
+
+def loss(path, crops, labels):
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    preds = np.concatenate([sess.run(None, {"crop": to_input(crops[i:i + 1]).numpy()})[0] for i in range(len(crops))])
+    return float(((preds - labels) ** 2).sum(1).mean())
+
+
+def main():
+    data = load_dataset()
+    rng = np.random.default_rng(0)
+    calib = data["crops"][rng.choice(data["train_idx"], 200, replace=False)]
+    va = data["val_idx"]
+    src = ROOT / "models" / "au24.onnx"
+    dst = ROOT / "models" / "au24.int8.onnx"
+    quantize_static(str(src), str(dst), Calibration(calib), quant_format=QuantFormat.QDQ,
+                    activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=True)
+    crops, labels = data["crops"][va], data["labels"][va]
+    result = {"float32_loss": loss(src, crops, labels), "int8_loss": loss(dst, crops, labels),
+              "float32_bytes": src.stat().st_size, "int8_bytes": dst.stat().st_size}
+    metrics_path = ROOT / "models" / "au24.metrics.json"
+    metrics = json.loads(metrics_path.read_text())
+    metrics["int8"] = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in result.items()}
+    metrics_path.write_text(json.dumps(metrics, indent=2) + "\n")
+    print(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
