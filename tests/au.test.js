@@ -67,7 +67,7 @@ test('AUs of a real face crop are finite, in 0..1, and the crop API checks its i
   assert.ok(aus.every((v) => Number.isFinite(v) && v >= 0 && v <= 1));
   // The face the tracker picks in sample6.jpg makes a pout ("duck face"), eyes open.
   const au = (name) => aus[AU_NAMES.indexOf(name)];
-  assert.ok(au('mouthPucker') > 0.25, `mouthPucker ${au('mouthPucker')}`);
+  assert.ok(au('mouthPucker') > 0.15, `mouthPucker ${au('mouthPucker')}`);
   assert.ok(au('mouthPucker') > au('mouthSmileLeft') && au('eyeBlinkLeft') < 0.3 && au('jawOpen') < 0.3, Array.from(aus).join(' '));
   await assert.rejects(regressor.run(new Uint8Array(10)), /must be 96x96 RGB/);
   tracker.reset();

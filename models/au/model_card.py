@@ -41,6 +41,10 @@ def weak_notes(per_au):
     return "\n".join(notes)
 
 
+def np_mean(xs):
+    return sum(xs) / len(xs) if xs else float("nan")
+
+
 def main():
     m = json.loads((ROOT / "models" / "au24.metrics.json").read_text())
     v = m["validation"]
@@ -88,14 +92,27 @@ Per AU:
 ### Stability (validation clips)
 The table gives the mean over consecutive frames of Σ over AUs of |Δ|, for our output and for the teacher's.
 "Still" pairs are those where the teacher itself changes by less than 0.05 in total. That selection favours
-the teacher, since it picks exactly the frames where the teacher is still. Over whole clips we jitter no more
-than the teacher. On the teacher-still pairs we jitter more. The pipeline's temporal filter (One Euro, in the
-filters stage) is meant to remove this.
+the teacher, since it picks exactly the frames where the teacher is still. Over whole clips, our change per frame
+is at most the teacher's on {sum(r['ours_mean_abs_delta'] <= r['teacher_mean_abs_delta'] for r in m['jitter_sum_abs_delta_per_frame'])} of {len(m['jitter_sum_abs_delta_per_frame'])} clips.
+On the teacher-still pairs ours is higher (mean {np_mean([r['ours_still'] for r in m['jitter_sum_abs_delta_per_frame'] if r['ours_still'] is not None]):.3f} against {np_mean([r['teacher_still'] for r in m['jitter_sum_abs_delta_per_frame'] if r['teacher_still'] is not None]):.3f}):
+**the stability bar, "no more jitter than the teacher on still stretches", is not met by the raw model output.**
+The planned fix is the pipeline's temporal filter (One Euro, the filters stage), which is not built yet.
 
 {jitter_table(m['jitter_sum_abs_delta_per_frame'])}
 
+## Int8 (the shipped default)
+`models/au24.int8.onnx` is `python3 models/au/quantize.py`: static QDQ quantisation with per-channel
+int8 weights and uint8 activations, calibrated on 200 training crops. The runtime loads it by default.
+
+- Validation loss: {m['int8']['int8_loss']:.4f}, against {m['int8']['float32_loss']:.4f} for float32
+- Size: {m['int8']['int8_bytes'] / 1e6:.2f} MB, against {m['int8']['float32_bytes'] / 1e6:.2f} MB
+
+The float model stays in `models/au24.onnx`. Tests check that it matches PyTorch to 1e-4, and that
+int8 stays close to it on a real crop.
+
 ## Speed
-See `docs/BENCHMARKS.md` (`npm run bench`). It reports onnxruntime-web wasm, one thread, in Node.
+See `docs/BENCHMARKS.md` (`npm run bench`). It covers onnxruntime-web wasm in Node with one thread,
+and in headless Chromium with 1 and 2 threads, for int8 and float32.
 
 ## Retrain
 ```sh
@@ -103,6 +120,7 @@ bash wasm/build-native.sh                  # the native core: crops are made by 
 python3 models/au/build_dataset.py         # teacher labels + our crops -> .cache/au (~7 min, 2 cores)
 python3 models/au/splits.py                # identity-disjoint split
 python3 models/au/train_au.py --epochs {m['epochs']}    # -> models/au24.onnx, metrics, test vectors
+python3 models/au/quantize.py              # -> models/au24.int8.onnx (the runtime default)
 python3 models/au/model_card.py            # this card
 ```
 Needs `../shared/data` (faces, landmarks, videos, teacher) and PyPI `mediapipe`, `torch`, `onnx`.
