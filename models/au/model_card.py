@@ -41,6 +41,29 @@ def weak_notes(per_au):
     return "\n".join(notes)
 
 
+def stability_section():
+    path = ROOT / "models" / "au24.stability.json"
+    if not path.exists():
+        return ""
+    st = json.loads(path.read_text())
+    rows = ["| 1€ setting | loss vs teacher | Σ\\|Δ\\| per frame (teacher) | on still pairs (teacher) |", "|---|---|---|---|"]
+    for r in st["results"]:
+        o = r["overall"]
+        name = "none (raw)" if r["smoothing"] == "none" else f"minCutoff {r['smoothing']['minCutoff']}, beta {r['smoothing']['beta']}"
+        if r["smoothing"] == st["default"]:
+            name += " **(default)**"
+        rows.append(f"| {name} | {o['loss']:.3f} | {o['jitter']:.3f} ({o['teacherJitter']:.3f}) | {o['still']:.4f} ({o['teacherStill']:.4f}) |")
+    d = next(r["overall"] for r in st["results"] if r["smoothing"] == st["default"])
+    verdict = "at most" if d["still"] <= d["teacherStill"] else "above"
+    return f"""### With the pipeline's 1€ filter (what users get)
+`node models/au/eval_stability.js` runs the shipped JS pipeline on the validation clips: tracker, crop, int8
+model, then the filter. It covers all ten clips, pooled. On still pairs the default setting's jitter is {verdict} the teacher's
+({d['still']:.4f} vs {d['teacherStill']:.4f}), and its loss against the teacher is {d['loss']:.3f}. The setting was chosen
+on these same clips, from the {len(st['results']) - 1} tried, so this is a tuned and not a held-out figure.
+
+""" + "\n".join(rows)
+
+
 def np_mean(xs):
     return sum(xs) / len(xs) if xs else float("nan")
 
@@ -94,11 +117,14 @@ The table gives the mean over consecutive frames of Σ over AUs of |Δ|, for our
 "Still" pairs are those where the teacher itself changes by less than 0.05 in total. That selection favours
 the teacher, since it picks exactly the frames where the teacher is still. Over whole clips, our change per frame
 is at most the teacher's on {sum(r['ours_mean_abs_delta'] <= r['teacher_mean_abs_delta'] for r in m['jitter_sum_abs_delta_per_frame'])} of {len(m['jitter_sum_abs_delta_per_frame'])} clips.
-On the teacher-still pairs ours is higher (mean {np_mean([r['ours_still'] for r in m['jitter_sum_abs_delta_per_frame'] if r['ours_still'] is not None]):.3f} against {np_mean([r['teacher_still'] for r in m['jitter_sum_abs_delta_per_frame'] if r['teacher_still'] is not None]):.3f}):
-**the stability bar, "no more jitter than the teacher on still stretches", is not met by the raw model output.**
-The planned fix is the pipeline's temporal filter (One Euro, the filters stage), which is not built yet.
+On the teacher-still pairs the raw model output is higher (mean {np_mean([r['ours_still'] for r in m['jitter_sum_abs_delta_per_frame'] if r['ours_still'] is not None]):.3f} against {np_mean([r['teacher_still'] for r in m['jitter_sum_abs_delta_per_frame'] if r['teacher_still'] is not None]):.3f}).
+The pipeline therefore smooths the AUs with a 1€ filter; see "With the pipeline's 1€ filter" below.
+
+Raw model output, per clip (Python, float model, crops from the dataset):
 
 {jitter_table(m['jitter_sum_abs_delta_per_frame'])}
+
+{stability_section()}
 
 ## Int8 (the shipped default)
 `models/au24.int8.onnx` is `python3 models/au/quantize.py`: static QDQ quantisation with per-channel
@@ -121,6 +147,7 @@ python3 models/au/build_dataset.py         # teacher labels + our crops -> .cach
 python3 models/au/splits.py                # identity-disjoint split
 python3 models/au/train_au.py --epochs {m['epochs']}    # -> models/au24.onnx, metrics, test vectors
 python3 models/au/quantize.py              # -> models/au24.int8.onnx (the runtime default)
+python3 models/au/export_val_labels.py && node models/au/eval_stability.js   # 1€ filter stability
 python3 models/au/model_card.py            # this card
 ```
 Needs `../shared/data` (faces, landmarks, videos, teacher) and PyPI `mediapipe`, `torch`, `onnx`.

@@ -7,11 +7,13 @@
 import { createFaceTracker, frameToJSON } from './faceTracker.js';
 import { createAuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
 import { AU_NAMES } from './auNames.js';
+import { AuSmoother } from './auFilter.js';
 
 export class Aumotion {
-  constructor(tracker, regressor) {
+  constructor(tracker, regressor, smoother = null) {
     this.tracker = tracker;
     this.regressor = regressor;
+    this.smoother = smoother;
     this.index = -1;
   }
 
@@ -23,6 +25,9 @@ export class Aumotion {
     if (frame.face && this.regressor) {
       const crop = this.tracker.crop(this.regressor.size ?? AU_INPUT_SIZE);
       if (crop) frame.aus = await this.regressor.run(crop);
+      if (frame.aus && this.smoother) frame.aus = this.smoother.filter(frame.aus, timeMs / 1000);
+    } else {
+      this.smoother?.reset(); // a face that comes back starts without stale history
     }
     return frame;
   }
@@ -30,6 +35,7 @@ export class Aumotion {
   /** A new sequence (another video): forgets the tracked face and restarts frame indices. */
   reset() {
     this.tracker.reset();
+    this.smoother?.reset();
     this.index = -1;
   }
 
@@ -40,12 +46,13 @@ export class Aumotion {
 }
 
 /**
- * @param {{ tracker?: object, au?: object|false }} [opts] options for createFaceTracker and
- *   createAuRegressor; `au: false` runs landmarks and pose only.
+ * @param {{ tracker?: object, au?: object|false, smoothing?: object|false }} [opts] options for
+ *   createFaceTracker and createAuRegressor (`au: false` runs landmarks and pose only), and the
+ *   AU 1€ filter ({ minCutoff, beta }; `false` = raw model output).
  */
-export async function createAumotion({ tracker = {}, au = {} } = {}) {
+export async function createAumotion({ tracker = {}, au = {}, smoothing = {} } = {}) {
   const [t, r] = await Promise.all([createFaceTracker(tracker), au === false ? null : createAuRegressor(au)]);
-  return new Aumotion(t, r);
+  return new Aumotion(t, r, smoothing === false || au === false ? null : new AuSmoother(smoothing));
 }
 
 /** The `aumotion track` JSON for a pipeline frame: tracker fields plus `aus` (24, rounded) or null. */
