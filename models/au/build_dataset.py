@@ -185,17 +185,9 @@ def process_photos(task):
         h, w = rgba.shape[:2]
         t = teacher(rgba[..., :3])
         r = _track_photo(tracker, rgba)
-        if t is None and r is None:
-            acc.stats["drop_both_no_face"] += 1
-            continue
-        if t is None:
-            acc.stats["drop_teacher_no_face"] += 1
-            continue
-        if r is None:
-            acc.stats["drop_tracker_no_face"] += 1
-            continue
-        if not same_face(r.landmarks, t.landmarks):
-            acc.stats["drop_different_faces"] += 1
+        reason = drop_reason(t, r)
+        if reason:
+            acc.stats[reason] += 1
             continue
         pts = path.with_suffix(".pts")
         gt = read_pts(pts) if kind.startswith("lm_") and pts.exists() else None
@@ -213,6 +205,19 @@ def process_photos(task):
     out = acc.result()
     out["teacher_names"] = teacher.names
     return out
+
+
+def drop_reason(teacher_result, tracker_result):
+    """Why a sample is unusable (a build_log counter name), or None to keep it."""
+    if teacher_result is None and tracker_result is None:
+        return "drop_both_no_face"
+    if teacher_result is None:
+        return "drop_teacher_no_face"
+    if tracker_result is None:
+        return "drop_tracker_no_face"
+    if not same_face(tracker_result.landmarks, teacher_result.landmarks):
+        return "drop_different_faces"
+    return None
 
 
 def process_clip(task):
@@ -235,17 +240,9 @@ def process_clip(task):
             acc.stats["total"] += 1
             r = tracker.process(rgba)        # every frame, so tracking state stays continuous
             t = teacher(rgba[..., :3], ts)
-            if t is None and r is None:
-                acc.stats["drop_both_no_face"] += 1
-                continue
-            if t is None:
-                acc.stats["drop_teacher_no_face"] += 1
-                continue
-            if r is None:
-                acc.stats["drop_tracker_no_face"] += 1
-                continue
-            if not same_face(r.landmarks, t.landmarks):
-                acc.stats["drop_different_faces"] += 1
+            reason = drop_reason(t, r)
+            if reason:
+                acc.stats[reason] += 1
                 continue
             crop = native.crop_face(rgba, r.landmarks, CROP)
             acc.stats["kept"] += 1
