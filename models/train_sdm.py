@@ -171,6 +171,31 @@ def serialise(mean, priors, stages, conf):
     return bytes(body)
 
 
+def parse_model(data):
+    """Inverse of serialise() for the parts retraining needs: mean, box priors, stages."""
+    off = 8
+    n, n_stages, dims = struct.unpack_from("<III", data, off)
+    off += 12
+    mean = np.frombuffer(data, "<f4", 2 * n, off).reshape(n, 2).copy()
+    off += 8 * n
+    priors = np.frombuffer(data, "<f4", 6, off).reshape(2, 3).copy()
+    off += 24
+    stages = []
+    for _ in range(n_stages):
+        patch, k = struct.unpack_from("<fI", data, off)
+        off += 8
+        basis = np.frombuffer(data, "<f4", 2 * n * k, off).reshape(2 * n, k).copy()
+        off += 8 * n * k
+        offset = np.frombuffer(data, "<f4", k, off).copy()
+        off += 4 * k
+        row_scale = np.frombuffer(data, "<f4", k, off).copy()
+        off += 4 * k
+        q = np.frombuffer(data, np.int8, k * n * dims, off).reshape(k, n * dims).copy()
+        off += k * n * dims
+        stages.append({"patch": float(np.float32(patch)), "basis": basis, "offset": offset, "row_scale": row_scale, "q": q})
+    return mean, priors, stages
+
+
 NO_CONF = {"bias": 0.0, "a": 0.0, "b": 0.0, "threshold": 0.5, "w": np.zeros(68 * 128, np.float32)}
 
 
@@ -185,8 +210,9 @@ def evaluate(model, grays, shapes, inits):
             "failure_rate_10pct": float((errs > 0.10).mean()), "count": len(errs)}, errs, np.array(confs)
 
 
-def train_confidence(model, mean, grays, shapes, rng, patch):
-    """Linear face/not-face score on the features at the converged shape, Platt-calibrated.
+def train_confidence(model, pre_model, mean, grays, shapes, rng, patch):
+    """Linear face/not-face score on the features the last stage reads (at the shape before its
+    update: the runtime reuses them, so confidence costs no extra HOG pass), Platt-calibrated.
 
     Positives: fits from realistic inits that converged. Negatives: fits started off the face
     (shifted, wrong scale, upside down, textureless/noise images), i.e. what tracking a face that
@@ -208,7 +234,7 @@ def train_confidence(model, mean, grays, shapes, rng, patch):
             err = nme_outer_eye(pred, gt) if k == 0 else 1.0
             if 0.08 < err < 0.25:
                 continue  # ambiguous: neither a clean fit nor clearly off the face
-            feats.append(native.features(im, pred, similarity(mean, pred), patch).copy())
+            feats.append(last_stage_features(pre_model, mean, im, init, patch))
             labels.append(1.0 if err <= 0.08 else 0.0)
     for _ in range(len(grays) // 4):  # textureless and noise frames (lens cap, blank wall)
         kind = rng.integers(3)
@@ -219,8 +245,7 @@ def train_confidence(model, mean, grays, shapes, rng, patch):
         else:
             im = np.clip(rng.normal(128, 40, (32, 32)), 0, 255).astype(np.uint8).repeat(8, 0).repeat(8, 1)
         init = apply_sim(np.array([rng.uniform(40, 90), 0, rng.uniform(80, 176), rng.uniform(80, 176)], np.float32), mean)
-        pred, _ = model.fit(np.ascontiguousarray(im), init)
-        feats.append(native.features(np.ascontiguousarray(im), pred, similarity(mean, pred), patch).copy())
+        feats.append(last_stage_features(pre_model, mean, np.ascontiguousarray(im), init, patch))
         labels.append(0.0)
     X, y = np.array(feats), np.array(labels, np.float32)
     Xt = torch.from_numpy(X).double()
@@ -234,6 +259,12 @@ def train_confidence(model, mean, grays, shapes, rng, patch):
     a, b = platt(score, y)
     return {"bias": bias, "a": a, "b": b, "threshold": 0.5, "w": w.float().numpy()}, {
         "positives": int(y.sum()), "negatives": int(len(y) - y.sum())}
+
+
+def last_stage_features(pre_model, mean, img, init, patch):
+    """Features the last stage computes: at the output of all stages but the last."""
+    pre, _ = pre_model.fit(img, init)
+    return native.features(img, pre, similarity(mean, pre), patch).copy()
 
 
 def platt(score, y, iters=50):
@@ -260,10 +291,13 @@ def main():
     ap.add_argument("--metrics", default=str(ROOT / "models" / "sdm68.metrics.json"))
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--evaluate", action="store_true", help="only re-measure the existing --out model on landmarks/val")
+    ap.add_argument("--retrain-confidence", action="store_true", help="keep the stages of --out, retrain its confidence head")
     args = ap.parse_args()
+    rng = np.random.default_rng(args.seed)
     if args.evaluate:
         return evaluate_existing(args)
-    rng = np.random.default_rng(args.seed)
+    if args.retrain_confidence:
+        return retrain_confidence(args, rng)
     torch.set_num_threads(max(1, torch.get_num_threads()))
     t0 = time.time()
 
@@ -310,7 +344,8 @@ def main():
         del X
 
     model = native.Model(serialise(mean, [gt_prior, det_prior], stages, NO_CONF))
-    conf, conf_counts = train_confidence(model, mean, grays, shapes, rng, PATCH_SIZES[-1])
+    pre_model = native.Model(serialise(mean, [gt_prior, det_prior], stages[:-1], NO_CONF))
+    conf, conf_counts = train_confidence(model, pre_model, mean, grays, shapes, rng, PATCH_SIZES[-1])
     data = serialise(mean, [gt_prior, det_prior], stages, conf)
     Path(args.out).write_bytes(data)
     metrics = evaluate_all(native.Model(data), mean, vgrays, vshapes, gt_prior, det_prior)
@@ -319,6 +354,22 @@ def main():
                     "train_seconds": round(time.time() - t0)})
     Path(args.metrics).write_text(json.dumps(metrics, indent=2) + "\n")
     print(json.dumps(metrics, indent=2))
+
+
+def retrain_confidence(args, rng):
+    data = Path(args.out).read_bytes()
+    mean, (gt_prior, det_prior), stages = parse_model(data)
+    if serialise(mean, [gt_prior, det_prior], stages, NO_CONF)[:-4 - (4 * 4 + 4 * 68 * 128)] != data[:-4 - (4 * 4 + 4 * 68 * 128)]:
+        raise SystemExit("parse_model/serialise round trip failed")
+    grays, shapes, _ = load_set("train", args.limit)
+    model = native.Model(serialise(mean, [gt_prior, det_prior], stages, NO_CONF))
+    pre_model = native.Model(serialise(mean, [gt_prior, det_prior], stages[:-1], NO_CONF))
+    conf, counts = train_confidence(model, pre_model, mean, grays, shapes, rng, stages[-1]["patch"])
+    Path(args.out).write_bytes(serialise(mean, [gt_prior, det_prior], stages, conf))
+    metrics = json.loads(Path(args.metrics).read_text()) if Path(args.metrics).exists() else {}
+    metrics["confidence_training"] = counts
+    Path(args.metrics).write_text(json.dumps(metrics, indent=2) + "\n")
+    evaluate_existing(args)
 
 
 def evaluate_existing(args):

@@ -127,9 +127,8 @@ void SdmFitter::applyStage(const SdmModel::Stage& stage, const GrayPyramid& pyr,
 float SdmFitter::fit(const GrayPyramid& pyr, Shape68& shape) {
   const auto& stages = model_.stages();
   for (size_t s = 0; s < stages.size(); ++s) applyStage(stages[s], pyr, shape);
-  // Confidence reads features at the final shape with the finest patch size.
-  const Similarity frame = frameOf(shape);
-  hog_.extract(pyr, shape.p, kNumLandmarks, frame, stages.back().patchSize, features_.data());
+  // Confidence reads the features the last stage just computed (finest patches, at the shape
+  // before its small final update): no extra HOG pass. The head is trained on exactly these.
   return model_.confidence(features_.data());
 }
 
