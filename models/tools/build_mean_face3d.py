@@ -44,6 +44,14 @@ DEFAULT_OUT = os.path.join(REPO, "wasm", "src", "mean_face3d.inc")
 # 1994) give ex-ex roughly 86-97 mm depending on sex and population; 93 mm is a round
 # mid-to-upper value. Only the absolute scale of the head-pose translation depends on it.
 EYE_CORNER_MM = 93.0
+# Affine factorisation pins depth down only weakly (2D landmarks, sliding jaw contour), and the raw
+# result is shallow: nose tip 22 mm in front of the eye corners, where anthropometry says 28-40 mm.
+# Depth is therefore scaled by DEPTH_SCALE, calibrated so that EPnP on our tracker's landmarks
+# gives the same yaw and pitch as MediaPipe's metric canonical face model on the AU training clips
+# (1,916 frames, teacher poses from models/au/build_dataset.py). Regression slope of our angle on
+# MediaPipe's, by scale: 1.0 -> yaw 1.66 / pitch 1.26; 1.5 -> 1.23 / 1.10; 1.75 -> 1.07 / 1.01;
+# 2.0 -> 0.93 / 0.94. Yaw mean absolute difference: 4.4 deg at 1.0, 1.3 deg at 1.75.
+DEPTH_SCALE = 1.75
 N_POINTS = 68
 REJECT_ITERATIONS = 3
 
@@ -216,6 +224,7 @@ def main():
     S = 0.5 * (S + F @ S[:, PERM])
     S -= S.mean(axis=1, keepdims=True)
     S *= EYE_CORNER_MM / np.linalg.norm(S[:, 45] - S[:, 36])
+    S[2] *= DEPTH_SCALE  # see DEPTH_SCALE: calibrated against MediaPipe's metric face
     P = np.round(S.T, 3) + 0.0  # 68 x 3, mm; rounded as written, "+ 0.0" turns -0 into 0
 
     # Sanity: the frame must be +x subject's left, +y up, +z toward the viewer.
@@ -248,7 +257,8 @@ def write_inc(path, P, used, total):
         "// origin = centroid of the 68 points; outer eye corners (36-45) 93 mm apart; left/right symmetric.",
         f"// Recovered by rigid affine structure-from-motion (Tomasi-Kanade factorisation with metric",
         f"// upgrade) from the 2D landmarks of {used} of {total} 300-W training faces (iBUG annotations",
-        "// of AFW/HELEN/LFPW) plus their mirror images. Derived from 300-W landmarks: research use only.",
+        "// of AFW/HELEN/LFPW) plus their mirror images; depth (z) scaled by DEPTH_SCALE (calibrated",
+        "// against MediaPipe's metric face, see the script). Derived from 300-W landmarks: research use only.",
         "{",
     ]
     for i, (x, y, z) in enumerate(P):
