@@ -101,6 +101,10 @@ test('rejects frames of the wrong size with a clear error, and stays usable', ()
   assert.throws(() => tracker.process(new Uint8Array(4), 0, 1), /frame size/);
   assert.throws(() => tracker.process(new Uint8Array(4), 9000, 1), /frame size/);
   assert.throws(() => tracker.process('pixels', 1, 1), /must be a Uint8Array/);
+  const frame = new Uint8Array(64 * 64);
+  assert.throws(() => tracker.fitBox(frame, 64, 64, [0, 0, 1e22, 1e22]), /box must be finite, 4 px to 4x the frame/);
+  assert.throws(() => tracker.fitBox(frame, 64, 64, [NaN, 0, 20, 20]), /box must be/);
+  assert.throws(() => tracker.fitBox(frame, 64, 64, [5000, 5000, 20, 20]), /centred near the frame/);
   const one = tracker.process(new Uint8Array(4), 1, 1);
   assert.equal(one.face, false);
   const img = samplePhoto(6);

@@ -131,8 +131,12 @@ int au_tracker_fit_box(void* p, int w, int hgt, int channels, float bx, float by
   if (!h->tracker.ready()) return kErrNotReady;
   GrayView view;
   if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
-  if (!std::isfinite(bx) || !std::isfinite(by) || !std::isfinite(bw) || !std::isfinite(bh) || bw < 4 || bh < 4) {
-    h->error = "box must be finite and at least 4 px";
+  // A face box must be finite, at least 4 px, at most 4x the frame, and centred near the frame:
+  // anything else cannot hold a face and would push the fit far outside float precision.
+  const float side = float(w > hgt ? w : hgt), cx = bx + bw / 2, cy = by + bh / 2;
+  if (!std::isfinite(bx) || !std::isfinite(by) || !std::isfinite(bw) || !std::isfinite(bh) || bw < 4 || bh < 4 ||
+      bw > 4 * side || bh > 4 * side || cx < -float(w) || cx > 2.0f * w || cy < -float(hgt) || cy > 2.0f * hgt) {
+    h->error = "box must be finite, 4 px to 4x the frame in size, and centred near the frame";
     return kErrArgs;
   }
   writeResult(*h, h->tracker.fitBox(view, Box{bx, by, bw, bh}, prior != 0));

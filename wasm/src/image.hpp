@@ -43,11 +43,12 @@ void rgbaToGray(const uint8_t* rgba, int width, int height, GrayImage& out);
 
 // Bilinear sample with border clamping; coordinates are pixel centres (0,0 = first pixel).
 inline float sampleBilinear(const GrayView& img, float x, float y) {
-  if (x < 0) x = 0;
-  if (y < 0) y = 0;
+  // Written so NaN clamps to 0 too: a degenerate shape must never turn into an out-of-range index.
+  if (!(x >= 0)) x = 0;
+  if (!(y >= 0)) y = 0;
   const float maxX = float(img.width - 1), maxY = float(img.height - 1);
-  if (x > maxX) x = maxX;
-  if (y > maxY) y = maxY;
+  if (!(x <= maxX)) x = maxX;
+  if (!(y <= maxY)) y = maxY;
   int x0 = int(x), y0 = int(y);
   int x1 = x0 + 1 < img.width ? x0 + 1 : x0;
   int y1 = y0 + 1 < img.height ? y0 + 1 : y0;
