@@ -49,6 +49,18 @@ void writeResult(Handle& h, const FrameResult& r) {
   o[kResPoseOk] = r.pose.ok ? 1.f : 0.f;
 }
 
+using ModelLoader = bool (FaceTracker::*)(const uint8_t*, size_t, std::string*);
+
+int loadModel(void* p, const uint8_t* bytes, int size, const char* what, ModelLoader load) {
+  auto* h = static_cast<Handle*>(p);
+  if (!h) return kErrArgs;
+  if (!bytes || size <= 0) {
+    h->error = std::string(what) + ": the file is empty";
+    return kErrModel;
+  }
+  return (h->tracker.*load)(bytes, size_t(size), &h->error) ? kOk : kErrModel;
+}
+
 bool validSize(int w, int h) { return w > 0 && h > 0 && w <= kMaxSide && h <= kMaxSide; }
 
 // Gray view of the frame buffer (converting RGBA in place into the reused gray image).
@@ -77,23 +89,11 @@ const char* au_tracker_error(void* p) { return p ? static_cast<Handle*>(p)->erro
 
 // Loading copies nothing the caller must keep: `bytes` may be freed afterwards.
 int au_tracker_load_sdm(void* p, const uint8_t* bytes, int size) {
-  auto* h = static_cast<Handle*>(p);
-  if (!h) return kErrArgs;
-  if (!bytes || size <= 0) {
-    h->error = "SDM model: the file is empty";
-    return kErrModel;
-  }
-  return h->tracker.loadSdm(bytes, size_t(size), &h->error) ? kOk : kErrModel;
+  return loadModel(p, bytes, size, "SDM model", &FaceTracker::loadSdm);
 }
 
 int au_tracker_load_detector(void* p, const uint8_t* bytes, int size) {
-  auto* h = static_cast<Handle*>(p);
-  if (!h) return kErrArgs;
-  if (!bytes || size <= 0) {
-    h->error = "face detector: the file is empty";
-    return kErrModel;
-  }
-  return h->tracker.loadDetector(bytes, size_t(size), &h->error) ? kOk : kErrModel;
+  return loadModel(p, bytes, size, "face detector", &FaceTracker::loadDetector);
 }
 
 // A buffer for one frame of `channels` (1 = gray, 4 = RGBA) bytes per pixel, owned by the
@@ -193,11 +193,10 @@ int au_solve_pose(const float* points, int w, int hgt, float* out) {
 // landmarks (the AU regressor's input). Returns a pointer into the tracker, or null.
 uint8_t* au_tracker_crop(void* p, int w, int hgt, int channels, int size) {
   auto* h = static_cast<Handle*>(p);
-  if (!h || h->result[kResFace] <= 0 || !validSize(w, hgt) || size < kCropMinSize || size > kCropMaxSize) return nullptr;
+  if (!h || !h->tracker.result().face || !validSize(w, hgt) || size < kCropMinSize || size > kCropMaxSize) return nullptr;
   if (h->frame.size() < size_t(w) * size_t(hgt) * size_t(channels)) return nullptr;
   h->crop.resize(size_t(size) * size * 3);
-  Shape68 lm;
-  std::memcpy(static_cast<void*>(lm.p), h->result + kResLandmarks, sizeof(lm.p));
+  const Shape68& lm = h->tracker.result().landmarks;
   return cropFace(h->frame.data(), w, hgt, channels, lm, size, h->crop.data()) ? h->crop.data() : nullptr;
 }
 
