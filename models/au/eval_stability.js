@@ -66,10 +66,11 @@ async function main() {
     process.stderr.write(`${clip} done\n`);
   }
   for (const r of results) {
+    // Pool clips: still-pair means weighted by their still pairs, the others by frames.
     const w = (key) => {
+      const weight = (c) => (key === 'still' || key === 'teacherStill' ? c.stillPairs : c.frames);
       const cs = r.clips.filter((c) => c[key] !== null);
-      return cs.reduce((a, c) => a + c[key] * (key.startsWith('still') || key === 'teacherStill' ? c.stillPairs : c.frames), 0) /
-        cs.reduce((a, c) => a + (key.startsWith('still') || key === 'teacherStill' ? c.stillPairs : c.frames), 0);
+      return cs.reduce((a, c) => a + c[key] * weight(c), 0) / cs.reduce((a, c) => a + weight(c), 0);
     };
     r.overall = { loss: w('loss'), jitter: w('jitter'), teacherJitter: w('teacherJitter'), still: w('still'), teacherStill: w('teacherStill') };
   }

@@ -7,14 +7,16 @@ wasm/src/capi.cpp, loaded from the native build build/native/libaumotion.so
     r = t.process(rgba)           # HxWx4 uint8; None (no face) or a TrackResult
 """
 import ctypes
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-LIB_PATH = ROOT / "build" / "native" / "libaumotion.so"
 MODELS = ROOT / "models"
+sys.path.insert(0, str(ROOT / "models" / "tools"))
+import native  # noqa: E402  (loads build/native/libaumotion.so, or says how to build it)
 
 # Option keys of au_tracker_set_option (capi.cpp).
 OPT_ACQUIRE, OPT_KEEP, OPT_MIN_EYE_DIST, OPT_DET_MAX_SIDE, OPT_DET_MIN_NEIGHBORS, OPT_DET_SCALE = range(6)
@@ -27,15 +29,14 @@ RES_TRANS = RES_YPR + 3
 RES_REPROJ = RES_TRANS + 3
 RES_POSE_OK = RES_REPROJ + 1
 
-_lib = None
+_declared = False
 
 
 def lib():
-    global _lib
-    if _lib is None:
-        if not LIB_PATH.exists():
-            raise SystemExit(f"{LIB_PATH} is missing: run `bash wasm/build-native.sh` first")
-        L = ctypes.CDLL(str(LIB_PATH))
+    """The native library of models/tools/native.py, with the tracker ABI's signatures declared."""
+    global _declared
+    L = native.lib
+    if not _declared:
         vp, i, f = ctypes.c_void_p, ctypes.c_int, ctypes.c_float
         u8p = ctypes.POINTER(ctypes.c_uint8)
         L.au_result_size.restype = i
@@ -56,8 +57,8 @@ def lib():
         L.au_tracker_reset.argtypes = [vp]
         L.au_tracker_set_option.argtypes = [vp, i, f]
         L.au_tracker_set_option.restype = i
-        _lib = L
-    return _lib
+        _declared = True
+    return L
 
 
 @dataclass

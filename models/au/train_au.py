@@ -102,7 +102,7 @@ def to_input(crops_u8):
     return F.interpolate(x, size=(INPUT, INPUT), mode="bilinear", align_corners=False, antialias=True)
 
 
-def evaluate(model, crops, labels, batch=256):
+def evaluate(model, crops, batch=256):
     model.eval()
     preds = []
     with torch.no_grad():
@@ -193,7 +193,7 @@ def main():
             opt.step()
             sched.step()
             total += float(loss.detach()) * len(idx)
-        pred = evaluate(model, vcrops, vlabels)
+        pred = evaluate(model, vcrops)
         m = metrics(pred, vlabels, train_mean)
         print(f"epoch {epoch}: train weighted loss {total / len(order):.4f}  val loss {m['loss_sum_sq']:.4f} "
               f"(baseline {m['baseline_train_mean_loss']:.4f})  {time.time() - te:.0f}s", flush=True)
@@ -223,7 +223,7 @@ def jitter(model, data, va):
         consecutive = np.diff(data["frame"][idx]) == 1
         if consecutive.sum() < 5:
             continue
-        pred = evaluate(model, data["crops"][idx], None)
+        pred = evaluate(model, data["crops"][idx])
         y = data["labels"][idx]
         dp = np.abs(np.diff(pred, axis=0)).sum(1)[consecutive]
         dy = np.abs(np.diff(y, axis=0)).sum(1)[consecutive]
@@ -240,7 +240,7 @@ def by_source(model, data, va, train_mean):
     kinds = data["kind"][va]
     for kind in np.unique(kinds):
         idx = va[kinds == kind]
-        pred = evaluate(model, data["crops"][idx], data["labels"][idx])
+        pred = evaluate(model, data["crops"][idx])
         m = metrics(pred, data["labels"][idx].astype(np.float32), train_mean)
         res[str(kind)] = {"loss_sum_sq": m["loss_sum_sq"], "baseline": m["baseline_train_mean_loss"], "count": m["count"]}
     return res

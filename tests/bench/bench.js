@@ -11,6 +11,7 @@ import { createFaceTracker } from '../../web/src/faceTracker.js';
 import { loadCore } from '../../web/src/core.js';
 import { createAuRegressor, AU_INPUT_SIZE, AU_MODEL_FLOAT_URL } from '../../web/src/auRegressor.js';
 import { ROOT, SHARED, HAVE_SHARED, HAVE_FFMPEG, samplePhoto, warpFrame } from '../helpers/fixtures.js';
+import { stats, timeStages } from './stages.js';
 
 const W = 640, H = 480;
 const CLIPS = ['liveportrait_driving--d0.mp4', 'pyfeat_testdata--single_face.mp4', 'spectre_mead--M003_level_1_happy_024.mp4'];
@@ -35,10 +36,6 @@ function syntheticFrames(count) {
   return frames;
 }
 
-const stats = (xs) => {
-  const s = [...xs].sort((a, b) => a - b);
-  return { median: s[s.length >> 1], p90: s[Math.floor(s.length * 0.9)], n: s.length };
-};
 
 async function benchWasm(frames) {
   const tracker = await createFaceTracker();
@@ -78,16 +75,8 @@ async function benchWasm(frames) {
   const crop = [], au = [], auFloat = [];
   tracker.reset();
   for (let i = 0; i < frames.length; i++) {
-    const fr = tracker.process(frames[i], W, H, i);
-    if (!fr.face) continue;
-    const t0 = performance.now();
-    const c = tracker.crop(AU_INPUT_SIZE);
-    const t1 = performance.now();
-    await regressor.run(c);
-    const t2 = performance.now();
-    await floatRegressor.run(c);
-    const t3 = performance.now();
-    if (i >= 5) { crop.push(t1 - t0); au.push(t2 - t1); auFloat.push(t3 - t2); }
+    const t = await timeStages({ tracker, regressor, floatRegressor, cropSize: AU_INPUT_SIZE }, frames[i], W, H, i);
+    if (t && i >= 5) { crop.push(t.crop); au.push(t.au); auFloat.push(t.auFloat); }
   }
   await regressor.dispose();
   await floatRegressor.dispose();
