@@ -1,84 +1,226 @@
 #!/usr/bin/env node
-// aumotion command line: `aumotion track <file...> [-o out.json | -o dir/]`.
+// aumotion command line: `track`, `export` and `bench` (see USAGE).
 // Exit codes: 0 all inputs processed, 1 at least one input failed (others still written), 2 usage.
-import { mkdirSync, statSync, writeFileSync } from 'node:fs';
+import { mkdirSync, readdirSync, readFileSync, renameSync, rmSync, statSync, writeFileSync } from 'node:fs';
+import { availableParallelism } from 'node:os';
 import { basename, extname, join } from 'node:path';
 import { createAumotion } from '../web/src/pipeline.js';
 import { trackFile } from '../web/src/node/trackFile.js';
+import { trackFiles } from '../web/src/node/trackPool.js';
+import { loadClip, measureThroughput, syntheticClip } from '../web/src/node/throughput.js';
+import { parseTrackDocument } from '../web/src/trackExport.js';
 
-const USAGE = `usage: aumotion track <image|video>... [-o out.json | -o dir/]
-  Tracks 68 landmarks, head pose and 24 action units in every frame (videos are decoded with ffmpeg).
-  One input: JSON to -o FILE (or stdout). Several inputs: -o DIR/ gets DIR/<basename>.json each.`;
+const HELP = {
+  track: `aumotion track <image|video|folder>... [-o out.json | -o dir/] [--csv] [--jobs N]
+  Tracks 68 landmarks, head pose and 24 action units in every frame (decoded with ffmpeg).
+  One input: JSON to -o FILE (or stdout). Several inputs or a folder (its images and videos, not
+  recursive, sorted by name): -o DIR/ gets DIR/<basename>.json each.
+  --csv      also write a CSV table beside each JSON (out.json -> out.csv, DIR/<basename>.csv)
+  --jobs N   inputs tracked in parallel, one worker thread each (default: the cores, at most the inputs)`,
+  export: `aumotion export <video|track.json> -o out.glb [--avatar avatar.glb] [--mirror]
+  Tracks the video (or reads an \`aumotion track\` JSON) and writes the avatar with one glTF
+  animation: morph-target weights and head rotation, one key per video frame.
+  --avatar FILE  a .glb with ARKit-style morph targets (default: the package's aumotion-head.glb)
+  --mirror       the avatar as the subject's reflection (left and right swapped)`,
+  bench: `aumotion bench [video] [--json]
+  Throughput of the whole pipeline (detector/tracker, pose, AU model; one thread, frames already
+  decoded) on up to 150 frames of the video letterboxed to 640x480: frames/s and x real time.
+  Without a video: a synthetic test pattern with no face (detector on every frame, no AU model).
+  --json   machine-readable output`,
+};
+const USAGE = `usage:\n${Object.values(HELP).map((h) => '  ' + h.split('\n')[0]).join('\n')}\n  aumotion <command> --help`;
 
-function parseArgs(argv) {
-  const [command, ...rest] = argv;
-  const inputs = [];
-  let out = null;
-  for (let i = 0; i < rest.length; i++) {
-    if (rest[i] === '-o' || rest[i] === '--out') out = rest[++i];
-    else if (rest[i] === '-h' || rest[i] === '--help') return { help: true };
-    else inputs.push(rest[i]);
-  }
-  return { command, inputs, out };
-}
-
-function isDirTarget(out, count) {
-  if (!out) return false;
-  if (out.endsWith('/')) return true;
-  try {
-    return statSync(out).isDirectory();
-  } catch {
-    return count > 1;
-  }
-}
-
-function progressBar(name) {
-  if (!process.stderr.isTTY) return undefined;
-  let last = 0;
-  return (done, total) => {
-    const now = Date.now();
-    if (now - last < 100 && done !== total) return;
-    last = now;
-    const frac = total ? Math.min(1, done / total) : 0;
-    const bar = '#'.repeat(Math.round(frac * 30)).padEnd(30, '.');
-    process.stderr.write(`\r${name} [${bar}] ${done}/${total || '?'}`);
-    if (done === total) process.stderr.write('\n');
-  };
-}
-
-async function track(inputs, out) {
-  if (!inputs.length) throw new UsageError('track needs at least one input file');
-  const toDir = isDirTarget(out, inputs.length);
-  if (inputs.length > 1 && !toDir) throw new UsageError('several inputs need -o DIR/');
-  if (toDir) mkdirSync(out, { recursive: true });
-  const pipeline = await createAumotion({ au: { threads: 1 } });
-  let failed = 0;
-  for (const input of inputs) {
-    try {
-      const doc = await trackFile(pipeline, input, { onProgress: progressBar(basename(input)) });
-      const json = JSON.stringify(doc);
-      if (toDir) writeFileSync(join(out, `${basename(input, extname(input))}.json`), json);
-      else if (out) writeFileSync(out, json);
-      else process.stdout.write(json + '\n');
-    } catch (err) {
-      failed++;
-      process.stderr.write(`aumotion: ${err.message}\n`);
-    }
-  }
-  await pipeline.dispose();
-  return failed ? 1 : 0;
-}
+const VALUE_FLAGS = { '-o': 'out', '--out': 'out', '--avatar': 'avatar', '--jobs': 'jobs', '-j': 'jobs' };
+const BOOL_FLAGS = { '--csv': 'csv', '--mirror': 'mirror', '--json': 'json', '-h': 'help', '--help': 'help' };
+const OPTIONS = { track: ['out', 'csv', 'jobs'], export: ['out', 'avatar', 'mirror'], bench: ['json'] };
+const MEDIA_EXT = /\.(mp4|m4v|mov|mkv|webm|avi|mpe?g|wmv|flv|ogv|3gp|gif|jpe?g|png|bmp|webp|tiff?)$/i;
 
 class UsageError extends Error {}
 
+function parseArgs(argv) {
+  const [command, ...rest] = argv;
+  const args = { command, inputs: [] };
+  for (let i = 0; i < rest.length; i++) {
+    const a = rest[i];
+    if (VALUE_FLAGS[a]) {
+      if (i + 1 >= rest.length) throw new UsageError(`${a} needs a value`);
+      args[VALUE_FLAGS[a]] = rest[++i];
+    } else if (BOOL_FLAGS[a]) args[BOOL_FLAGS[a]] = true;
+    else if (a.startsWith('-') && a !== '-') throw new UsageError(`unknown option ${a}`);
+    else args.inputs.push(a);
+  }
+  return args;
+}
+
+function isDir(path) {
+  try {
+    return statSync(path).isDirectory();
+  } catch {
+    return false;
+  }
+}
+
+/** Inputs with folders replaced by their media files (not recursive, sorted); empty folders are errors. */
+function expandInputs(inputs) {
+  const files = [], errors = [];
+  for (const input of inputs) {
+    if (!isDir(input)) {
+      files.push(input);
+      continue;
+    }
+    const inside = readdirSync(input).filter((n) => !n.startsWith('.') && MEDIA_EXT.test(n)).sort()
+      .map((n) => join(input, n)).filter((p) => !isDir(p));
+    if (!inside.length) errors.push(`${input}: no images or videos in this folder`);
+    files.push(...inside);
+  }
+  return { files, errors, hadFolder: inputs.some(isDir) };
+}
+
+/** Where each input's JSON goes: paths, or null for stdout. */
+function outputPaths(files, out, toDir) {
+  if (!toDir) return [out ?? null];
+  const paths = files.map((f) => join(out, `${basename(f, extname(f))}.json`));
+  const twice = paths.find((p, i) => paths.indexOf(p) !== i);
+  if (twice) throw new UsageError(`two inputs would both write ${twice}: rename one`);
+  return paths;
+}
+
+/** A progress line on stderr when it is a terminal; `note` prints a message above it. */
+function progress(names) {
+  const note = (msg) => process.stderr.write(`${process.stderr.isTTY ? `\r${' '.repeat(78)}\r` : ''}${msg}\n`);
+  if (!process.stderr.isTTY) return { update() {}, end() {}, note };
+  const state = names.map(() => [0, 0]);
+  let last = 0;
+  const draw = (label, frac) => {
+    const bar = '#'.repeat(Math.round(Math.min(1, frac) * 30)).padEnd(30, '.');
+    process.stderr.write(`\r${label} [${bar}]`.padEnd(78));
+  };
+  return {
+    update(i, done, total) {
+      state[i] = [done, total];
+      if (Date.now() - last < 100) return;
+      last = Date.now();
+      const frac = state.reduce((s, [d, t]) => s + (t ? Math.min(1, d / t) : 0), 0) / names.length;
+      draw(names.length === 1 ? `${basename(names[0])} ${done}/${total || '?'}` : `${names.length} files`, frac);
+    },
+    end() {
+      process.stderr.write(`\r${' '.repeat(78)}\r`);
+    },
+    note,
+  };
+}
+
+async function track(args) {
+  if (!args.inputs.length) throw new UsageError('track needs at least one input file or folder');
+  const { files, errors, hadFolder } = expandInputs(args.inputs);
+  const toDir = args.out != null && (args.out.endsWith('/') || isDir(args.out) || files.length > 1 || hadFolder);
+  if ((files.length > 1 || hadFolder) && !toDir) throw new UsageError('several inputs or a folder need -o DIR/');
+  if (args.csv && !args.out) throw new UsageError('--csv needs -o');
+  const jobs = args.jobs === undefined ? availableParallelism() : Number(args.jobs);
+  if (!Number.isInteger(jobs) || jobs < 1) throw new UsageError('--jobs needs a whole number >= 1');
+  const outs = outputPaths(files, args.out, toDir);
+  if (toDir) mkdirSync(args.out, { recursive: true });
+  errors.forEach((e) => process.stderr.write(`aumotion: ${e}\n`));
+  let failed = errors.length;
+  if (!files.length) return 1;
+  const bar = progress(files);
+  await trackFiles(files, {
+    jobs, csv: args.csv, onProgress: bar.update,
+    onDone(i, r) {
+      if (r.error) {
+        failed++;
+        bar.note(`aumotion: ${r.error.message}`);
+      } else if (!outs[i]) {
+        process.stdout.write(r.json + '\n');
+      } else {
+        writeFileSync(outs[i], r.json);
+        if (r.csv) writeFileSync(outs[i].replace(/(\.json)?$/i, '.csv'), r.csv);
+      }
+    },
+  });
+  bar.end();
+  return failed ? 1 : 0;
+}
+
+/** Writes `bytes` to `path` through a temporary file, so a failure leaves no partial output. */
+function writeAtomic(path, bytes) {
+  const tmp = `${path}.tmp-${process.pid}`;
+  try {
+    writeFileSync(tmp, bytes);
+    renameSync(tmp, path);
+  } catch (err) {
+    rmSync(tmp, { force: true });
+    throw err;
+  }
+}
+
+async function trackForExport(input) {
+  if (/\.json$/i.test(input)) return parseTrackDocument(readFileSync(input, 'utf8'));
+  const pipeline = await createAumotion({ au: { threads: 1 } });
+  const bar = progress([input]);
+  try {
+    return await trackFile(pipeline, input, { onProgress: (done, total) => bar.update(0, done, total) });
+  } finally {
+    bar.end();
+    await pipeline.dispose();
+  }
+}
+
+async function exportGlb(args) {
+  if (args.inputs.length !== 1) throw new UsageError('export needs one video (or track JSON)');
+  if (!args.out) throw new UsageError('export needs -o out.glb');
+  // Loaded lazily: gltf-transform and meshoptimizer are only needed here.
+  const { exportAnimationGlb, inspectAvatar, DEFAULT_AVATAR_URL } = await import('../web/src/animationExporter.js');
+  let avatar;
+  try {
+    avatar = args.avatar ? new Uint8Array(readFileSync(args.avatar)) : DEFAULT_AVATAR_URL;
+    await inspectAvatar(avatar); // a bad avatar fails before the video is tracked
+  } catch (err) {
+    const code = err instanceof Error && /^[A-Z_]+$/.test(err.code ?? '') ? `${err.code}: ` : '';
+    throw new Error(`${args.avatar ?? 'the default avatar'}: ${code}${err.message.replace(/^aumotion: /, '')}`);
+  }
+  const doc = await trackForExport(args.inputs[0]);
+  const glb = await exportAnimationGlb({ avatar, frames: doc.frames, fps: doc.source?.fps, mirror: !!args.mirror });
+  writeAtomic(args.out, glb);
+  process.stderr.write(`${args.out}: ${doc.frames.length} frames (${doc.summary?.framesWithFace ?? '?'} with a face), ${(glb.length / 1e6).toFixed(2)} MB\n`);
+  return 0;
+}
+
+function benchTable(r) {
+  const rows = [
+    ['clip', `${r.clip}, ${r.frames} frames at ${r.width}x${r.height}, ${r.framesWithFace} with a face`],
+    ['ms/frame', `${r.msPerFrame.mean.toFixed(2)} mean, ${r.msPerFrame.p50.toFixed(2)} median, ${r.msPerFrame.p95.toFixed(2)} p95 (${r.passes} passes)`],
+    ['frames/s', r.fps.toFixed(1)],
+    ['x real time', `${r.realtime.toFixed(2)} (at ${+r.clipFps.toFixed(3)} fps, one thread; \`track --jobs\` runs one per core)`],
+  ];
+  return rows.map(([k, v]) => `${k.padEnd(12)} ${v}`).join('\n');
+}
+
+async function bench(args) {
+  if (args.inputs.length > 1) throw new UsageError('bench takes at most one video');
+  const clip = args.inputs.length ? loadClip(args.inputs[0]) : syntheticClip();
+  const r = await measureThroughput(clip);
+  process.stdout.write((args.json ? JSON.stringify(r) : benchTable(r)) + '\n');
+  return 0;
+}
+
+const COMMANDS = { track, export: exportGlb, bench };
+
 async function main() {
   const args = parseArgs(process.argv.slice(2));
-  if (args.help || !args.command) {
+  if (!args.command || args.command === '-h' || args.command === '--help') {
     process.stdout.write(USAGE + '\n');
-    return args.help ? 0 : 2;
+    return args.command ? 0 : 2;
   }
-  if (args.command === 'track') return track(args.inputs, args.out);
-  throw new UsageError(`unknown command "${args.command}"`);
+  const command = COMMANDS[args.command];
+  if (!command) throw new UsageError(`unknown command "${args.command}"`);
+  if (args.help) {
+    process.stdout.write(`usage: ${HELP[args.command]}\n`);
+    return 0;
+  }
+  const foreign = Object.keys(args).find((k) => !['command', 'inputs', ...OPTIONS[args.command]].includes(k));
+  if (foreign) throw new UsageError(`${args.command} has no --${foreign} option`);
+  return command(args);
 }
 
 main().then((code) => { process.exitCode = code; }, (err) => {

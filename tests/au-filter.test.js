@@ -41,3 +41,18 @@ test('a blink (fast step) still comes through within a few frames, and reset for
   // Non-increasing timestamps restart the filter instead of producing NaN.
   assert.ok(Number.isFinite(s.filter(v, 5)[0]) && Number.isFinite(s.filter(v, 4)[0]));
 });
+
+test('our 1€ filter gives the reference implementation\'s output (the `1eurofilter` package)', async () => {
+  const { OneEuroFilter: Reference } = (await import('1eurofilter')).default ?? (await import('1eurofilter'));
+  const { OneEuroFilter } = await import('../web/src/oneEuroFilter.js');
+  const ours = new OneEuroFilter(3, { minCutoff: 0.2, beta: 4, dCutoff: 1, fps: 30 });
+  const refs = [0, 1, 2].map(() => new Reference(30, 0.2, 4, 1));
+  const r = noisy(11);
+  for (let i = 0; i < 500; i++) {
+    const t = i / 30 + (i % 7) * 0.002; // uneven frame times
+    const v = [Math.sin(i / 9) + 0.1 * r(), i > 250 ? 1 : 0, 0.5 * r()];
+    const out = ours.filter(v, t);
+    for (let k = 0; k < 3; k++) assert.ok(Math.abs(out[k] - refs[k].filter(v[k], t)) < 1e-6, `frame ${i} channel ${k}`);
+    if (i === 300) { ours.reset(); refs.forEach((f) => f.reset()); }
+  }
+});

@@ -27,10 +27,12 @@ const ISOLATION = { 'Cross-Origin-Opener-Policy': 'same-origin', 'Cross-Origin-E
 /**
  * Serves `root` (default: the repository) on 127.0.0.1 with COOP/COEP, plus in-memory `routes`
  * (path -> Buffer | { body, type }). `headers` are added to every response (e.g. a CSP).
- * @returns {Promise<import('node:http').Server & { url(path: string): string, requests: string[] }>}
+ * `server.requests` lists the request paths; `server.responses` the same with the body bytes sent
+ * ({ path, status, bytes }), e.g. to count what a page downloads.
+ * @returns {Promise<import('node:http').Server & { url(path: string): string, requests: string[], responses: { path: string, status: number, bytes: number }[] }>}
  */
 export function serveRepo(routes = {}, { root = ROOT, isolated = true, headers = {} } = {}) {
-  const requests = [];
+  const requests = [], responses = [];
   const server = createServer((req, res) => {
     const base = { ...(isolated ? ISOLATION : {}), ...headers };
     const path = decodeURIComponent(new URL(req.url, 'http://x').pathname);
@@ -39,13 +41,21 @@ export function serveRepo(routes = {}, { root = ROOT, isolated = true, headers =
     if (route) {
       const body = Buffer.isBuffer(route) || route instanceof Uint8Array ? route : route.body;
       const type = route.type ?? MIME[extname(path)] ?? 'application/octet-stream';
+      responses.push({ path, status: 200, bytes: body.length });
       return res.writeHead(200, { ...base, 'Content-Type': type }).end(body);
     }
-    const file = normalize(join(root, path));
-    if (!file.startsWith(root) || !existsSync(file) || statSync(file).isDirectory()) return res.writeHead(404, base).end();
-    res.writeHead(200, { ...base, 'Content-Type': MIME[extname(file)] ?? 'application/octet-stream' }).end(readFileSync(file));
+    let file = normalize(join(root, path));
+    if (existsSync(file) && statSync(file).isDirectory()) file = join(file, 'index.html');
+    if (!file.startsWith(root) || !existsSync(file) || statSync(file).isDirectory()) {
+      responses.push({ path, status: 404, bytes: 0 });
+      return res.writeHead(404, base).end();
+    }
+    const body = readFileSync(file);
+    responses.push({ path, status: 200, bytes: body.length });
+    res.writeHead(200, { ...base, 'Content-Type': MIME[extname(file)] ?? 'application/octet-stream' }).end(body);
   });
   server.requests = requests;
+  server.responses = responses;
   server.url = (p) => `http://127.0.0.1:${server.address().port}${p}`;
   return new Promise((resolve) => server.listen(0, '127.0.0.1', () => resolve(server)));
 }
@@ -60,6 +70,7 @@ export async function launchChromium(args = []) {
 export const IMPORT_MAP = {
   imports: {
     'onnxruntime-web': '/node_modules/onnxruntime-web/dist/ort.bundle.min.mjs',
+    'onnxruntime-web/wasm': '/node_modules/onnxruntime-web/dist/ort.wasm.bundle.min.mjs',
     three: '/node_modules/three/build/three.module.js',
     'three/examples/jsm/': '/node_modules/three/examples/jsm/',
     'three/addons/': '/node_modules/three/examples/jsm/',

@@ -1,7 +1,6 @@
-// Temporal smoothing of the AU vector: one 1€ filter (Casiez et al. 2012, the `1eurofilter`
-// package) per AU. It removes frame-to-frame jitter on still faces and adapts its cutoff to the
+// Temporal smoothing of the AU vector: a 1€ filter (Casiez et al. 2012) on each AU. It removes frame-to-frame jitter on still faces and adapts its cutoff to the
 // speed of change, so fast expressions (a blink) keep their timing.
-import { OneEuroFilter } from '1eurofilter';
+import { OneEuroFilter } from './oneEuroFilter.js';
 import { AU_COUNT } from './auNames.js';
 
 // Chosen on the validation clips (models/au24.stability.json): the lowest still-face jitter among the
@@ -10,7 +9,7 @@ export const DEFAULT_SMOOTHING = Object.freeze({ minCutoff: 0.2, beta: 4.0 });
 
 export class AuSmoother {
   constructor({ minCutoff = DEFAULT_SMOOTHING.minCutoff, beta = DEFAULT_SMOOTHING.beta, fps = 30 } = {}) {
-    this._filters = Array.from({ length: AU_COUNT }, () => new OneEuroFilter(fps, minCutoff, beta, 1.0));
+    this._filter = new OneEuroFilter(AU_COUNT, { minCutoff, beta, dCutoff: 1.0, fps });
     this.aus = new Float32Array(AU_COUNT);
     this._lastTime = null;
   }
@@ -20,13 +19,14 @@ export class AuSmoother {
     // The filter needs strictly increasing timestamps; a repeated or backwards time restarts it.
     if (this._lastTime !== null && !(timeSec > this._lastTime)) this.reset();
     this._lastTime = timeSec;
-    for (let k = 0; k < AU_COUNT; k++) this.aus[k] = Math.min(1, Math.max(0, this._filters[k].filter(aus[k], timeSec)));
+    const smooth = this._filter.filter(aus, timeSec);
+    for (let k = 0; k < AU_COUNT; k++) this.aus[k] = Math.min(1, Math.max(0, smooth[k]));
     return this.aus;
   }
 
   /** Forget the history (face lost, new video). */
   reset() {
-    for (const f of this._filters) f.reset();
+    this._filter.reset();
     this._lastTime = null;
   }
 }

@@ -3,21 +3,30 @@
 //
 //   const regressor = await createAuRegressor();
 //   const aus = await regressor.run(cropRgb);   // Float32Array(24), reused between calls
-import * as ort from 'onnxruntime-web';
+import * as ort from 'onnxruntime-web/wasm';
 import { AU_COUNT } from './auNames.js';
 import { loadBytes } from './assets.js';
 
 // The int8 model is the default: about 1.6x faster in onnxruntime-web and 3.7x smaller, for a
 // validation loss within 0.001 of the float model (models/MODEL_CARD_au24.md).
 export const AU_MODEL_URL = new URL('../../models/au24.int8.onnx', import.meta.url);
-export const AU_MODEL_FLOAT_URL = new URL('../../models/au24.onnx', import.meta.url);
+// The float model is for the repository's tests and benchmarks: the npm package ships only the int8
+// model. Its path is not a literal on purpose, so that bundlers (vite, webpack) do not look for it.
+const AU_MODEL_FLOAT_PATH = '../../models/au24.onnx';
+export const AU_MODEL_FLOAT_URL = new URL(AU_MODEL_FLOAT_PATH, import.meta.url);
 /** Side of the crop the model expects (pixels); the tracker makes it with tracker.crop(). */
 export const AU_INPUT_SIZE = 96;
 
+/** True inside a Web Worker. */
+const IN_WORKER = typeof WorkerGlobalScope !== 'undefined' && globalThis instanceof WorkerGlobalScope;
+
 function configureOrt({ threads, wasmPaths }) {
-  // Threads only where SharedArrayBuffer is usable (a cross-origin isolated page, or Node).
+  // Threads only where SharedArrayBuffer is usable (a cross-origin isolated page, or Node), and not
+  // by default inside a worker: onnxruntime-web starts its threads from its own script URL, which a
+  // bundler (vite) folds into our worker's bundle, and those threads then never start. In a worker
+  // the pipeline is already off the page's thread; one ORT thread costs ~0.3 ms a frame (bench).
   const isolated = globalThis.crossOriginIsolated === true || typeof process !== 'undefined';
-  ort.env.wasm.numThreads = threads ?? (isolated ? Math.min(4, globalThis.navigator?.hardwareConcurrency ?? 1) : 1);
+  ort.env.wasm.numThreads = threads ?? (isolated && !IN_WORKER ? Math.min(4, globalThis.navigator?.hardwareConcurrency ?? 1) : 1);
   ort.env.wasm.simd = true;
   if (wasmPaths) ort.env.wasm.wasmPaths = wasmPaths;
 }
@@ -59,7 +68,15 @@ export class AuRegressor {
 }
 
 /**
- * @param {{ model?: string|URL|Uint8Array, threads?: number, wasmPaths?: string|object }} [opts]
+ * @typedef {object} AuRegressorOptions
+ * @property {string|URL|Uint8Array} [model] default: the package's models/au24.int8.onnx
+ * @property {number} [threads]   onnxruntime-web threads (default: up to 4 where cross-origin isolated or in Node, else 1)
+ * @property {string|object} [wasmPaths] where onnxruntime-web finds its .wasm (default: beside its script)
+ */
+
+/**
+ * @param {AuRegressorOptions} [opts]
+ * @returns {Promise<AuRegressor>}
  */
 export async function createAuRegressor({ model, threads, wasmPaths } = {}) {
   configureOrt({ threads, wasmPaths });
@@ -72,5 +89,7 @@ export async function createAuRegressor({ model, threads, wasmPaths } = {}) {
   }
   const dims = session.inputMetadata?.[0]?.shape;
   const size = Array.isArray(dims) && typeof dims[2] === 'number' ? dims[2] : AU_INPUT_SIZE;
-  return new AuRegressor(session, size);
+  const regressor = new AuRegressor(session, size);
+  regressor.threads = ort.env.wasm.numThreads; // onnxruntime-web's setting is global: the first session fixes it
+  return regressor;
 }

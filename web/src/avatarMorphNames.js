@@ -56,3 +56,16 @@ export const MIRRORED_AU = AU_NAMES.map((id, k) => {
   const j = AU_NAMES.indexOf(twin);
   return j < 0 ? k : j;
 });
+
+/**
+ * How well a node name fits "the node that carries the head pose": 2 = a head bone/node
+ * (`Head`, `mixamorig:Head`, `head_jnt`), 1 = a neck, 0 = neither. Tips (`HeadTop_End`, `head_end`)
+ * and head-mounted props are 0. The rig and the exporter both pick the best-ranked, shallowest node.
+ */
+export function headNodeRank(name) {
+  const leaf = String(name ?? '').split(/[.|:/]/).pop().toLowerCase();
+  if (/(top|end|tip|nub|hair|hat|eye|jaw|teeth|tongue|lash|brow)/.test(leaf)) return 0;
+  if (/head/.test(leaf)) return 2;
+  if (/neck/.test(leaf)) return 1;
+  return 0;
+}

@@ -7,6 +7,7 @@
 // nothing is allocated per frame. Copy what you keep, or use frameToJSON().
 import { ASSET_URLS, loadBytes } from './assets.js';
 import { loadCore, withHeapBytes } from './core.js';
+import { trackFrameJSON } from './trackSchema.js';
 
 // Offsets into the core's result array (wasm/src/capi.cpp).
 const R = { face: 0, mode: 1, confidence: 2, box: 3, landmarks: 7, quaternion: 143, yawPitchRoll: 147, translation: 150, reproj: 153, poseOk: 154 };
@@ -30,6 +31,20 @@ export const MAX_FRAME_SIDE = 8192;
  * @property {Float32Array} box        [x, y, w, h] of the landmarks, pixels
  * @property {Float32Array} landmarks  68 x (x, y) interleaved, pixels, 0-indexed, iBUG order
  * @property {HeadPose} pose
+ *
+ * @typedef {object} TrackerOptions
+ * @property {number} [acquireThreshold]     confidence to accept a newly detected face
+ * @property {number} [keepThreshold]        confidence to keep tracking a face
+ * @property {number} [minEyeDistance]       pixels
+ * @property {number} [detectorMaxInputSide] the detector runs on the frame scaled down to this side (pixels)
+ * @property {number} [detectorMinNeighbors]
+ * @property {number} [detectorScaleFactor]
+ *
+ * @typedef {object} FaceTrackerOptions
+ * @property {string|URL|Uint8Array} [sdmModel]     default: the package's models/sdm68.bin
+ * @property {string|URL|Uint8Array} [faceDetector] default: the package's models/face_detector.bin
+ * @property {string|URL|Uint8Array} [wasm]         default: the package's wasm/dist/aumotion_core.wasm
+ * @property {TrackerOptions} [options]
  */
 
 export class FaceTracker {
@@ -48,6 +63,10 @@ export class FaceTracker {
 
   /**
    * Tracks the face in one frame. `pixels`: RGBA (w*h*4) or gray (w*h) bytes, or an ImageData.
+   * @param {Uint8Array|Uint8ClampedArray|ImageData} pixels
+   * @param {number} width
+   * @param {number} height
+   * @param {number} [timeMs]
    * @returns {TrackerFrame} the tracker's reused frame object
    */
   process(pixels, width, height, timeMs = 0) {
@@ -69,6 +88,8 @@ export class FaceTracker {
    * The aligned RGB face crop (size x size x 3) of the last processed frame, made from its
    * landmarks by the core (the AU regressor's input). Null when the frame had no face. The
    * returned view points into WASM memory: use it before the next call.
+   * @param {number} size
+   * @returns {Uint8Array|null}
    */
   crop(size) {
     if (!this._lastWidth) return null;
@@ -79,7 +100,10 @@ export class FaceTracker {
   /** Forget the tracked face (next frame runs the detector). */
   reset() { this._core._au_tracker_reset(this._h); }
 
-  /** Tune thresholds and the detector; see OPTION_KEYS. */
+  /**
+   * Tune thresholds and the detector; see OPTION_KEYS.
+   * @param {TrackerOptions} options
+   */
   setOptions(options) {
     for (const [name, value] of Object.entries(options)) {
       const key = OPTION_KEYS[name];
@@ -143,7 +167,8 @@ function readCString(core, ptr) {
 
 /**
  * Creates a tracker. Models default to the ones shipped in models/; pass URLs or bytes to override.
- * @param {{ sdmModel?: string|URL|Uint8Array, faceDetector?: string|URL|Uint8Array, wasm?: string|URL|Uint8Array, options?: object }} [opts]
+ * @param {FaceTrackerOptions} [opts]
+ * @returns {Promise<FaceTracker>}
  */
 export async function createFaceTracker({ sdmModel, faceDetector, wasm, options } = {}) {
   const [core, sdm, det] = await Promise.all([
@@ -185,17 +210,7 @@ export async function solveHeadPose(landmarks, width, height) {
   }
 }
 
-/** The `aumotion track` JSON frame for a TrackerFrame (plain arrays, rounded). */
+/** The `aumotion track` JSON frame for a TrackerFrame (plain arrays, rounded; no `aus`). */
 export function frameToJSON(frame, index) {
-  const r = (v, d = 2) => Math.round(v * 10 ** d) / 10 ** d;
-  const out = { index, time: r(frame.time / 1000, 4), face: frame.face, confidence: r(frame.confidence, 3) };
-  if (!frame.face) return { ...out, box: null, landmarks: null, pose: null };
-  out.box = Array.from(frame.box, (v) => r(v));
-  out.landmarks = [];
-  for (let i = 0; i < 68; i++) out.landmarks.push([r(frame.landmarks[2 * i]), r(frame.landmarks[2 * i + 1])]);
-  const p = frame.pose;
-  out.pose = p.ok
-    ? { quaternion: Array.from(p.quaternion, (v) => r(v, 5)), yawPitchRoll: Array.from(p.yawPitchRoll, (v) => r(v)), translation: Array.from(p.translation, (v) => r(v, 1)) }
-    : null;
-  return out;
+  return trackFrameJSON(index, frame, { withAus: false });
 }

@@ -3,25 +3,58 @@
 //
 //   const aumotion = await createAumotion();
 //   const frame = await aumotion.process(rgba, width, height, timeMs);
-//   // { index, time, face, mode, confidence, box, landmarks, pose, aus } - reused every call
-import { createFaceTracker, frameToJSON } from './faceTracker.js';
+//   // { index, time, face, mode, confidence, box, landmarks, pose, aus, ms } - reused every call
+//   // ms = { track, au } per-stage milliseconds of this frame (performance.now, for the page's readout)
+import { createFaceTracker } from './faceTracker.js';
+import { trackFrameJSON } from './trackSchema.js';
 import { createAuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
 import { AU_NAMES } from './auNames.js';
 import { AuSmoother } from './auFilter.js';
 
+/**
+ * One processed frame: the tracker's fields (time in ms, face, mode, confidence, box, landmarks,
+ * pose) plus `index` (0-based since the last reset), `aus` (24 intensities 0..1 in AU_NAMES order;
+ * null without a face or with `au: false`) and `ms` (per-stage milliseconds). Reused every call.
+ * @typedef {import('./faceTracker.js').TrackerFrame & { index: number, aus: Float32Array|null, ms: { track: number, au: number } }} PipelineFrame
+ */
+
+/**
+ * Options of createAumotion().
+ * @typedef {object} AumotionOptions
+ * @property {import('./faceTracker.js').FaceTrackerOptions} [tracker] models, WASM and thresholds of the tracker
+ * @property {import('./auRegressor.js').AuRegressorOptions|false} [au] the AU model; `false`: landmarks and pose only
+ * @property {{ minCutoff?: number, beta?: number }|false} [smoothing] the AU 1€ filter; `false`: raw model output
+ */
+
 export class Aumotion {
+  /**
+   * @param {import('./faceTracker.js').FaceTracker} tracker
+   * @param {import('./auRegressor.js').AuRegressor|null} regressor
+   * @param {AuSmoother|null} [smoother]
+   */
   constructor(tracker, regressor, smoother = null) {
     this.tracker = tracker;
     this.regressor = regressor;
     this.smoother = smoother;
     this.index = -1;
+    this._ms = { track: 0, au: 0 };
   }
 
-  /** Processes one frame; returns the tracker's frame object with `index` and `aus` (or null). */
+  /**
+   * Processes one frame; returns the tracker's frame object with `index` and `aus` (or null).
+   * @param {Uint8Array|Uint8ClampedArray|ImageData} pixels RGBA (width*height*4) or gray (width*height) bytes
+   * @param {number} width
+   * @param {number} height
+   * @param {number} [timeMs] the frame's timestamp (ms; the AU filter needs increasing times)
+   * @returns {Promise<PipelineFrame>} the same object every call: copy what you keep
+   */
   async process(pixels, width, height, timeMs = 0) {
+    const t0 = performance.now();
     const frame = this.tracker.process(pixels, width, height, timeMs);
+    const t1 = performance.now();
     frame.index = ++this.index;
     frame.aus = null;
+    frame.ms = this._ms;
     if (frame.face && this.regressor) {
       const crop = this.tracker.crop(this.regressor.size ?? AU_INPUT_SIZE);
       if (crop) frame.aus = await this.regressor.run(crop);
@@ -29,6 +62,8 @@ export class Aumotion {
     } else {
       this.smoother?.reset(); // a face that comes back starts without stale history
     }
+    this._ms.track = t1 - t0;
+    this._ms.au = performance.now() - t1;
     return frame;
   }
 
@@ -39,6 +74,14 @@ export class Aumotion {
     this.index = -1;
   }
 
+  /**
+   * Changes the AU 1€ filter ({ minCutoff, beta }) or turns it off (`false`); history restarts.
+   * @param {{ minCutoff?: number, beta?: number }|false} [smoothing]
+   */
+  setSmoothing(smoothing) {
+    this.smoother = smoothing === false || !this.regressor ? null : new AuSmoother(smoothing ?? {});
+  }
+
   async dispose() {
     this.tracker.dispose();
     await this.regressor?.dispose();
@@ -46,20 +89,22 @@ export class Aumotion {
 }
 
 /**
- * @param {{ tracker?: object, au?: object|false, smoothing?: object|false }} [opts] options for
- *   createFaceTracker and createAuRegressor (`au: false` runs landmarks and pose only), and the
- *   AU 1€ filter ({ minCutoff, beta }; `false` = raw model output).
+ * @param {AumotionOptions} [opts] options for createFaceTracker and createAuRegressor (`au: false`
+ *   runs landmarks and pose only), and the AU 1€ filter ({ minCutoff, beta }; `false` = raw model output).
+ * @returns {Promise<Aumotion>}
  */
 export async function createAumotion({ tracker = {}, au = {}, smoothing = {} } = {}) {
   const [t, r] = await Promise.all([createFaceTracker(tracker), au === false ? null : createAuRegressor(au)]);
   return new Aumotion(t, r, smoothing === false || au === false ? null : new AuSmoother(smoothing));
 }
 
-/** The `aumotion track` JSON for a pipeline frame: tracker fields plus `aus` (24, rounded) or null. */
+/**
+ * The `aumotion track` JSON for a pipeline frame: tracker fields plus `aus` (24, rounded) or null.
+ * @param {PipelineFrame} frame
+ * @returns {import('./trackSchema.js').TrackFrame}
+ */
 export function pipelineFrameToJSON(frame) {
-  const out = frameToJSON(frame, frame.index);
-  out.aus = frame.face && frame.aus ? Array.from(frame.aus, (v) => Math.round(v * 1000) / 1000) : null;
-  return out;
+  return trackFrameJSON(frame.index, frame);
 }
 
 export { AU_NAMES };

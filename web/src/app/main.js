@@ -1,78 +1,224 @@
-// The live page: camera -> aumotion pipeline -> landmark overlay, head angles, AU bars.
-import { createAumotion, AU_NAMES } from '../pipeline.js';
+// The page: <aumotion-avatar> (live camera or a dropped video) + camera view with landmarks, AU bars
+// with per-AU gain, head angles, fps and per-stage ms; video -> animation with progress, playback
+// in sync, AU timeline and downloads. Built only on the package's public API.
+import { DEFAULT_AVATAR_URL, defineAumotionAvatar } from '../aumotionAvatarElement.js';
+import { AU_NAMES } from '../auNames.js';
+import { createAuBars } from './auBars.js';
+import { createTimeline } from './timeline.js';
 
+defineAumotionAvatar();
 const $ = (id) => document.getElementById(id);
-const video = $('video'), overlay = $('overlay'), ctx = overlay.getContext('2d', { willReadFrequently: true });
-const grab = document.createElement('canvas').getContext('2d', { willReadFrequently: true });
-const meters = AU_NAMES.map((name) => {
-  const li = document.createElement('li');
-  li.innerHTML = `<span>${name}</span><meter min="0" max="1" value="0"></meter>`;
-  $('au-bars').append(li);
-  return li.querySelector('meter');
+const avatar = $('avatar');
+const camera = $('camera'), playback = $('playback'), overlay = $('overlay');
+const ctx = overlay.getContext('2d');
+const bars = createAuBars($('au-bars'), AU_NAMES, {
+  gain: (id) => avatar.calibration.gain[AU_NAMES.indexOf(id)],
+  setGain: (id, g) => avatar.setGain(id, g),
 });
 
 function showError(message) {
   $('error').textContent = message;
-  $('error').hidden = false;
+  $('error').hidden = !message;
 }
+const status = (text) => { $('status').textContent = text; };
 
-let pipeline = null;
-createAumotion().then((p) => {
-  pipeline = p;
-  $('status').textContent = 'Ready.';
-}, (err) => {
-  $('status').textContent = 'Models failed to load.';
-  showError(err.message);
+avatar.addEventListener('error', (e) => showError(e.detail.message));
+avatar.addEventListener('avatarload', (e) => {
+  const { missing } = e.detail;
+  bars.markMissing(missing);
+  $('avatar-info').textContent = missing.length ? `This avatar cannot show: ${missing.join(', ')}.` : 'This avatar shows all 24 action units.';
 });
+customElements.whenDefined('aumotion-avatar').then(() => avatar.ready).then(() => {
+  const { inWorker, crossOriginIsolated, auThreads } = avatar.pipeline.info;
+  status(`Ready (pipeline ${inWorker ? 'in a worker' : 'on the page thread'}, AU model on ${auThreads} thread${auThreads === 1 ? '' : 's'}${crossOriginIsolated ? ', page cross-origin isolated' : ''}).`);
+}, () => status('Models failed to load.'));
 
-async function startCamera() {
-  if (!navigator.mediaDevices?.getUserMedia) return showError('This browser has no camera access (getUserMedia is unavailable; a secure https:// or localhost page is needed).');
-  try {
-    video.srcObject = await navigator.mediaDevices.getUserMedia({ video: { width: 640, height: 480 }, audio: false });
-  } catch (err) {
-    const why = err.name === 'NotAllowedError' ? 'camera permission was denied' : err.name === 'NotFoundError' ? 'no camera was found' : err.message;
-    return showError(`Cannot start the camera: ${why}.`);
-  }
-  await video.play();
-  $('start').disabled = true;
-  requestAnimationFrame(loop);
-}
+// ---- live ---------------------------------------------------------------------------------------
 
-let last = performance.now(), fps = 0, busy = false;
-async function loop() {
-  requestAnimationFrame(loop);
-  if (!pipeline || busy || video.readyState < 2) return;
-  busy = true;
-  const w = video.videoWidth, h = video.videoHeight;
-  if (grab.canvas.width !== w) { grab.canvas.width = w; grab.canvas.height = h; overlay.width = w; overlay.height = h; }
-  grab.drawImage(video, 0, 0, w, h);
-  const pixels = grab.getImageData(0, 0, w, h);
-  const t0 = performance.now();
-  const frame = await pipeline.process(pixels.data, w, h, t0);
-  const t1 = performance.now();
-  draw(frame, w, h);
+let last = 0, fps = 0;
+avatar.addEventListener('frame', (e) => {
+  const f = e.detail;
+  if (!avatar.stream) return; // frames of a video preview are shown by the progress handler
   const now = performance.now();
-  fps = 0.9 * fps + 0.1 * (1000 / (now - last));
+  if (last) fps = 0.9 * fps + 0.1 * (1000 / Math.max(1, now - last));
   last = now;
   $('fps').textContent = fps.toFixed(0);
-  $('ms-track').textContent = (t1 - t0).toFixed(1);
-  busy = false;
+  $('ms').textContent = `${f.ms.track.toFixed(1)} / ${f.ms.au.toFixed(1)} / ${avatar.lastApplyMs?.toFixed(2) ?? '–'}`;
+  drawLandmarks(f);
+  if (!f.face) return status('No face in view: the avatar holds, then returns to neutral.');
+  status(`Face (${f.mode}, confidence ${f.confidence.toFixed(2)})${avatar.calibration.calibrating ? ' — calibrating, hold still…' : ''}`);
+  if (f.pose) $('angles').textContent = f.pose.yawPitchRoll.map((v) => `${v.toFixed(0)}°`).join(' / ');
+  if (f.aus) bars.update(f.aus);
+});
+
+function drawLandmarks(f) {
+  if (overlay.width !== f.width || overlay.height !== f.height) { overlay.width = f.width; overlay.height = f.height; }
+  ctx.clearRect(0, 0, overlay.width, overlay.height);
+  if (!f.face || !$('show-landmarks').checked) return;
+  ctx.fillStyle = '#3cf06e';
+  for (const [x, y] of f.landmarks) ctx.fillRect(x - 1.5, y - 1.5, 3, 3);
 }
 
-function draw(frame, w, h) {
-  ctx.clearRect(0, 0, w, h);
-  if (!frame.face) {
-    $('status').textContent = 'No face in view.';
-    return;
+$('start').addEventListener('click', async () => {
+  showError('');
+  try {
+    await avatar.startCamera();
+  } catch {
+    return; // the element reported it (error event)
   }
-  $('status').textContent = `Face (${frame.mode}, confidence ${frame.confidence.toFixed(2)})`;
-  if ($('show-landmarks').checked) {
-    ctx.fillStyle = '#3cf06e';
-    for (let i = 0; i < 68; i++) ctx.fillRect(frame.landmarks[2 * i] - 1.5, frame.landmarks[2 * i + 1] - 1.5, 3, 3);
+  playback.hidden = true;
+  camera.hidden = false;
+  camera.srcObject = avatar.stream;
+  camera.play();
+  $('start').disabled = true;
+  $('stop').disabled = false;
+  $('calibrate').disabled = false;
+});
+
+$('stop').addEventListener('click', () => {
+  avatar.stopCamera();
+  camera.srcObject = null;
+  ctx.clearRect(0, 0, overlay.width, overlay.height);
+  $('start').disabled = false;
+  $('stop').disabled = true;
+  $('calibrate').disabled = true;
+  status('Camera stopped.');
+});
+
+$('calibrate').addEventListener('click', async () => {
+  try {
+    const n = await avatar.calibrateNeutral(1000);
+    status(`Calibrated on ${n} frames (saved in this browser).`);
+  } catch {
+    // reported by the element
   }
-  const [yaw, pitch, roll] = frame.pose.yawPitchRoll;
-  $('angles').textContent = `${yaw.toFixed(0)}° / ${pitch.toFixed(0)}° / ${roll.toFixed(0)}°`;
-  if (frame.aus) frame.aus.forEach((v, k) => { meters[k].value = v; });
+});
+$('uncalibrate').addEventListener('click', () => { avatar.resetCalibration(); bars.refreshGains(); status('Calibration reset.'); });
+
+const applyMirror = () => {
+  avatar.mirror = $('mirror').checked;
+  $('stage').classList.toggle('mirrored', $('mirror').checked);
+};
+$('mirror').addEventListener('change', applyMirror);
+applyMirror();
+$('smoothing').addEventListener('change', () => avatar.setAttribute('smoothing', $('smoothing').value));
+
+// ---- avatar picker ----------------------------------------------------------------------------
+
+$('avatar-pick').addEventListener('change', () => {
+  if ($('avatar-pick').value === 'file') $('avatar-file').click();
+  else avatar.setAvatar(DEFAULT_AVATAR_URL).catch(() => {});
+});
+$('avatar-file').addEventListener('change', () => loadAvatarFile($('avatar-file').files[0]));
+
+async function loadAvatarFile(file) {
+  if (!file) return;
+  showError('');
+  try {
+    await avatar.setAvatar(file);
+    status(`Avatar "${file.name}" loaded.`);
+  } catch {
+    $('avatar-pick').value = 'default'; // the previous avatar stays
+  }
 }
 
-$('start').addEventListener('click', startCamera);
+// ---- video -> animation -----------------------------------------------------------------------
+
+const drop = $('drop');
+let controller = null, videoUrl = null;
+const timeline = createTimeline($('timeline'), $('curve-pick'), AU_NAMES);
+
+drop.addEventListener('dragover', (e) => { e.preventDefault(); drop.classList.add('over'); });
+drop.addEventListener('dragleave', () => drop.classList.remove('over'));
+drop.addEventListener('drop', (e) => {
+  e.preventDefault();
+  drop.classList.remove('over');
+  const file = e.dataTransfer.files[0];
+  if (!file) return;
+  if (/\.(glb|gltf)$/i.test(file.name)) return loadAvatarFile(file); // an avatar dropped here is fine too
+  processVideo(file);
+});
+$('video-file').addEventListener('change', () => $('video-file').files[0] && processVideo($('video-file').files[0]));
+$('cancel').addEventListener('click', () => controller?.abort());
+
+async function processVideo(file) {
+  if (controller) return;
+  showError('');
+  if (avatar.stream) $('stop').click();
+  controller = new AbortController();
+  $('progress').hidden = false;
+  $('result').hidden = true;
+  const started = performance.now();
+  try {
+    const result = await avatar.processVideo(file, {
+      signal: controller.signal,
+      onProgress: ({ done, total, fps: rate }) => {
+        $('progress-bar').value = total ? done / total : 0;
+        const left = rate > 0 ? (total - done) / rate : 0;
+        $('progress-text').textContent = `${done} / ${total} frames · ${rate.toFixed(0)} frames/s · ${left.toFixed(0)} s left`;
+      },
+    });
+    if (result.cancelled) return status(`Cancelled after ${result.frames} frames.`);
+    showResult(file, result, (performance.now() - started) / 1000);
+  } catch {
+    // the element reported it; nothing else changed
+  } finally {
+    controller = null;
+    $('progress').hidden = true;
+  }
+}
+
+function showResult(file, result, seconds) {
+  const { frames, source, curves } = result;
+  const faces = curves.face.reduce((a, b) => a + b, 0);
+  const realTime = source.fps > 0 ? frames / source.fps / seconds : 0;
+  $('result-text').textContent = `${file.name}: ${frames} frames (${source.width}×${source.height}, ${source.fps.toFixed(2)} fps) in ${seconds.toFixed(1)} s — ${realTime.toFixed(1)}× real time. Face in ${faces} frames${faces < frames ? `; ${frames - faces} without (marked grey)` : ''}.`;
+  $('result').hidden = false;
+  timeline.show(curves);
+  if (videoUrl) URL.revokeObjectURL(videoUrl);
+  videoUrl = URL.createObjectURL(file);
+  camera.hidden = true;
+  playback.hidden = false;
+  playback.src = videoUrl;
+  ctx.clearRect(0, 0, overlay.width, overlay.height);
+  followPlayback();
+}
+
+// The avatar plays the recorded result in sync with the video (frame by frame where supported).
+function followPlayback() {
+  const step = (now, meta) => {
+    const i = avatar.recordedFrameAt((meta?.mediaTime ?? playback.currentTime) * 1000);
+    avatar.showRecordedFrame(i);
+    timeline.cursor(i);
+    showRecordedReadout(i);
+    if (!playback.hidden) schedule();
+  };
+  const schedule = () => (playback.requestVideoFrameCallback ? playback.requestVideoFrameCallback(step) : requestAnimationFrame(() => step()));
+  playback.addEventListener('seeked', () => step(), { once: false });
+  schedule();
+}
+
+function showRecordedReadout(i) {
+  const c = avatar.recording?.curves;
+  if (!c || i < 0) return;
+  if (!c.face[i]) return status(`Frame ${i}: no face (the avatar holds, then eases to neutral).`);
+  status(`Frame ${i}`);
+  bars.update(c.aus.subarray(i * AU_NAMES.length, (i + 1) * AU_NAMES.length));
+  $('angles').textContent = Array.from(c.yawPitchRoll.subarray(i * 3, i * 3 + 3), (v) => `${v.toFixed(0)}°`).join(' / ');
+}
+
+for (const [id, format] of [['dl-glb', 'glb'], ['dl-json', 'json'], ['dl-csv', 'csv']]) {
+  $(id).addEventListener('click', async () => {
+    $(id).disabled = true;
+    try {
+      const blob = await avatar.download(format);
+      const a = Object.assign(document.createElement('a'), { href: URL.createObjectURL(blob), download: `aumotion.${format}` });
+      a.click();
+      setTimeout(() => URL.revokeObjectURL(a.href), 10_000);
+    } catch (err) {
+      showError(`The .${format} could not be made: ${err.message}`);
+    } finally {
+      $(id).disabled = false;
+    }
+  });
+}

@@ -1,15 +1,10 @@
 // Node-only frame source: decodes images and videos to RGBA with the system's ffmpeg/ffprobe.
 // Frames are streamed (one frame of memory at a time), so long videos stay bounded.
 import { spawn, spawnSync } from 'node:child_process';
-import { statSync } from 'node:fs';
+import { closeSync, openSync, readSync, statSync } from 'node:fs';
+import { MediaError } from '../mediaError.js';
 
-export class MediaError extends Error {
-  constructor(message, code) {
-    super(message);
-    this.name = 'MediaError';
-    this.code = code;
-  }
-}
+export { MediaError };
 
 let ffmpegChecked = null;
 /** Throws a MediaError naming the missing tool when ffmpeg/ffprobe are not installed. */
@@ -39,13 +34,48 @@ export function probe(path) {
     info = {};
   }
   const stream = info.streams?.[0];
-  if (r.status !== 0 || !info.format) throw new MediaError(`${path}: not a readable image or video (${firstLine(r.stderr) || 'unknown format'})`, 'NOT_MEDIA');
+  if (r.status !== 0 || !info.format) throw unreadable(path, r.stderr);
   if (!stream || !stream.width) throw new MediaError(`${path}: the file has no video track`, 'NO_VIDEO');
   const fps = ratio(stream.avg_frame_rate) || ratio(stream.r_frame_rate) || 0;
   const isImage = /image2|png_pipe|jpeg_pipe|webp_pipe|bmp_pipe|tiff_pipe|gif/.test(info.format.format_name ?? '') && !(Number(stream.nb_frames) > 1);
   const duration = Number(info.format.duration) || 0;
   const frames = isImage ? 1 : Number(stream.nb_frames) || Math.round(duration * fps) || 0;
   return { width: stream.width, height: stream.height, fps: isImage ? 0 : fps, frames, codec: stream.codec_name, isImage };
+}
+
+/** The first bytes of a file (for a more specific message than ffprobe's). */
+function head(path, n = 512) {
+  const fd = openSync(path, 'r');
+  try {
+    const buf = Buffer.alloc(n);
+    return buf.subarray(0, readSync(fd, buf, 0, n, 0));
+  } finally {
+    closeSync(fd);
+  }
+}
+
+/** A MediaError for a file ffprobe cannot open: text, a truncated MP4/MOV, or ffprobe's reason. */
+function unreadable(path, stderr) {
+  let bytes = Buffer.alloc(0);
+  try { bytes = head(path); } catch { /* unreadable: ffprobe's reason below */ }
+  const reason = ffmpegReason(stderr);
+  if (bytes.length >= 8 && bytes.toString('latin1', 4, 8) === 'ftyp' && /moov atom not found/i.test(stderr)) {
+    return new MediaError(`${path}: the MP4/MOV file is truncated or incomplete: its index (the moov atom) is missing, e.g. because the recording or the download was interrupted`, 'TRUNCATED');
+  }
+  if (bytes.length && isText(bytes)) return new MediaError(`${path}: not a readable image or video: the file contains text`, 'NOT_MEDIA');
+  return new MediaError(`${path}: not a readable image or video (${reason || 'unknown format'})`, 'NOT_MEDIA');
+}
+
+function isText(bytes) {
+  const text = bytes.toString('utf8').slice(0, bytes.length >= 512 ? -3 : undefined); // a character cut at the end is fine
+  return !text.includes('\ufffd') && !/[\x00-\x08\x0e-\x1f\x7f]/.test(text);
+}
+
+/** ffmpeg's first error line without the "[h264 @ 0x55...] " context prefix. */
+function ffmpegReason(stderr) {
+  const line = String(stderr ?? '').split('\n').map((l) => l.trim()).find((l) => l && !/^\S+: Invalid data found when processing input$/.test(l))
+    ?? firstLine(stderr);
+  return line.replace(/^\[([\w,]+) @ 0x[0-9a-f]+\]\s*/i, (_, who) => (who === 'NULL' ? '' : `${who.split(',')[0]}: `));
 }
 
 function ratio(s) {
@@ -66,7 +96,7 @@ export async function* decodeFrames(path, info = probe(path)) {
   const frameBytes = width * height * 4;
   const proc = spawn('ffmpeg', ['-v', 'error', '-nostdin', '-i', path, '-map', '0:v:0', '-vsync', 'passthrough', '-f', 'rawvideo', '-pix_fmt', 'rgba', 'pipe:1'], { stdio: ['ignore', 'pipe', 'pipe'] });
   let stderr = '';
-  proc.stderr.on('data', (d) => { if (stderr.length < 4096) stderr += d; });
+  proc.stderr.on('data', (d) => { if (stderr.length < 16384) stderr += d; });
   const exited = new Promise((resolve) => proc.on('close', (code) => resolve(code)));
   const frame = new Uint8Array(frameBytes);
   let filled = 0, index = 0;
@@ -90,6 +120,12 @@ export async function* decodeFrames(path, info = probe(path)) {
     if (proc.exitCode === null) proc.kill('SIGKILL');
   }
   const code = await exited;
-  if (code !== 0 && index === 0) throw new MediaError(`${path}: cannot decode (${firstLine(stderr) || `ffmpeg exit ${code}`})`, 'DECODE');
-  if (index === 0) throw new MediaError(`${path}: no frames could be decoded`, 'DECODE');
+  const reason = ffmpegReason(stderr) || (code !== 0 ? `ffmpeg exit ${code}` : '');
+  // A truncated file: the demuxer reports the missing data ("partial file"); frames short of the
+  // container's count with decode errors is a corrupt one. Either way no partial track is returned.
+  const short = info.frames > 0 && index < info.frames;
+  const frames = index ? `only ${index} of its ${info.frames} frames could be decoded` : 'not one of its frames could be decoded';
+  if (short && /partial file/i.test(stderr)) throw new MediaError(`${path}: the video is truncated (the file ends early): ${frames}`, 'TRUNCATED');
+  if (short && reason) throw new MediaError(`${path}: the video is corrupt: ${frames} (${reason})`, 'DECODE');
+  if (index === 0) throw new MediaError(`${path}: cannot decode${reason ? ` (${reason})` : ': no frames could be decoded'}`, 'DECODE');
 }

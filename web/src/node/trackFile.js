@@ -1,8 +1,9 @@
 // Runs the pipeline over one image or video file and builds the `aumotion track` document.
-import { AU_NAMES, pipelineFrameToJSON } from '../pipeline.js';
+import { pipelineFrameToJSON } from '../pipeline.js';
+import { TRACK_SCHEMA_VERSION, trackDocument } from '../trackExport.js';
 import { decodeFrames, probe } from './ffmpegSource.js';
 
-export const TRACK_SCHEMA_VERSION = 1;
+export { TRACK_SCHEMA_VERSION };
 
 /**
  * @param {import('../pipeline.js').Aumotion} pipeline
@@ -13,18 +14,9 @@ export async function trackFile(pipeline, path, { onProgress } = {}) {
   const info = probe(path);
   pipeline.reset(); // each input on its own: no state carried from the previous file
   const frames = [];
-  let faces = 0;
   for await (const f of decodeFrames(path, info)) {
-    const result = await pipeline.process(f.data, f.width, f.height, f.time);
-    if (result.face) faces++;
-    frames.push(pipelineFrameToJSON(result));
+    frames.push(pipelineFrameToJSON(await pipeline.process(f.data, f.width, f.height, f.time)));
     onProgress?.(f.index + 1, info.frames);
   }
-  return {
-    schema: TRACK_SCHEMA_VERSION,
-    source: { file: path.split(/[\\/]/).pop(), width: info.width, height: info.height, fps: info.fps, frames: frames.length },
-    auNames: AU_NAMES,
-    summary: { framesWithFace: faces },
-    frames,
-  };
+  return trackDocument({ file: path.split(/[\\/]/).pop(), width: info.width, height: info.height, fps: info.fps }, frames);
 }

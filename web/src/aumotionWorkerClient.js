@@ -1,0 +1,186 @@
+// The pipeline behind a Web Worker, with the same frames out as createAumotion() in-thread.
+//
+//   const worker = await createAumotionWorker({ au: {}, smoothing: {} });
+//   const frame = await worker.process(videoElementOrBitmapOrVideoFrame, timeMs);  // transferred
+//   const result = await worker.processVideo(file, { onProgress, signal });        // every frame
+//   const blob = await worker.download('json');
+//
+// Where module workers are unavailable, createAumotionWorker falls back to running in this thread
+// (same API), so embedding pages need no special casing.
+import { MediaError } from './mediaError.js';
+
+/**
+ * A frame from AumotionWorker.process(): a copy (not reused), `time` in ms, `pose` null when not solved.
+ * @typedef {object} WorkerFrame
+ * @property {number} index
+ * @property {number} time       ms, as passed in
+ * @property {boolean} face
+ * @property {'none'|'detected'|'tracked'} mode
+ * @property {number} confidence 0..1
+ * @property {number[]|null} box [x, y, w, h], pixels
+ * @property {Float32Array|null} landmarks 68 x (x, y) interleaved, pixels
+ * @property {Float32Array|null} aus 24 values 0..1 in AU_NAMES order
+ * @property {{ quaternion: number[], yawPitchRoll: number[], translation: number[], ok: true }|null} pose
+ * @property {{ track: number, au: number }} ms per-stage milliseconds
+ * @property {number} width
+ * @property {number} height
+ *
+ * What processVideo() resolves (`curves`: typed arrays, n = frames).
+ * @typedef {object} VideoResult
+ * @property {boolean} cancelled
+ * @property {number} frames
+ * @property {{ file: string, width: number, height: number, fps: number, frames: number }} [source]
+ * @property {number} [seconds] processing time
+ * @property {{ aus: Float32Array, yawPitchRoll: Float32Array, quaternion: Float32Array, face: Uint8Array, time: Float64Array|Float32Array }} [curves]
+ *
+ * @typedef {{ crossOriginIsolated: boolean, auThreads: number, inWorker: boolean }} WorkerInfo
+ */
+
+export class AumotionWorker {
+  constructor(worker) {
+    this._worker = worker;
+    this._next = 1;
+    this._pending = new Map();
+    this._progress = new Map();
+    this.busy = false; // a live frame is in flight
+    this.videoRunning = false;
+    worker.onmessage = ({ data }) => this._receive(data);
+    worker.onerror = (event) => this._failAll(new Error(`aumotion worker failed: ${event.message ?? 'unknown error'}`));
+  }
+
+  _receive(data) {
+    if (data.type === 'progress') return this._progress.get(data.id)?.(data);
+    const pending = this._pending.get(data.id);
+    if (!pending) return;
+    this._pending.delete(data.id);
+    if (data.ok) pending.resolve(data.result);
+    else pending.reject(data.error.name === 'MediaError' ? new MediaError(data.error.message, data.error.code) : Object.assign(new Error(data.error.message), { code: data.error.code }));
+  }
+
+  _failAll(err) {
+    for (const p of this._pending.values()) p.reject(err);
+    this._pending.clear();
+  }
+
+  _call(type, payload = {}, transfer = []) {
+    const id = this._next++;
+    return { id, promise: new Promise((resolve, reject) => {
+      this._pending.set(id, { resolve, reject });
+      this._worker.postMessage({ id, type, ...payload }, transfer);
+    }) };
+  }
+
+  init(options) { return this._call('init', { options }).promise; }
+
+  /**
+   * Processes one camera/video frame. `source`: an ImageBitmap or VideoFrame (transferred: it is
+   * closed for the caller) or a <video>/<canvas>/<img> (captured to an ImageBitmap first).
+   * @param {ImageBitmap|VideoFrame|ImageBitmapSource} source
+   * @param {number} timeMs
+   * @returns {Promise<WorkerFrame>} { index, time, face, mode, confidence, box, landmarks, aus, pose, ms, width, height }
+   */
+  async process(source, timeMs) {
+    if (this.videoRunning) throw new Error('aumotion: a video is being processed; live frames wait until it finishes');
+    const image = source instanceof ImageBitmap || (typeof VideoFrame !== 'undefined' && source instanceof VideoFrame) ? source : await createImageBitmap(source);
+    this.busy = true;
+    try {
+      return await this._call('frame', { image, time: timeMs }, [image]).promise;
+    } finally {
+      this.busy = false;
+    }
+  }
+
+  /** @returns {Promise<void>} */
+  reset() { return this._call('reset').promise; }
+  /** @param {{ minCutoff?: number, beta?: number }|false} smoothing @returns {Promise<void>} */
+  setSmoothing(smoothing) { return this._call('smoothing', { smoothing }).promise; }
+
+  /**
+   * Processes every frame of a video file. Resolves { cancelled, source, frames, seconds, curves }
+   * (curves: aus n*24, yawPitchRoll n*3, quaternion n*4, face n, time n, as typed arrays).
+   * @param {Blob} file
+   * @param {{ onProgress?: (p: { done: number, total: number, fps: number, latest: WorkerFrame|null }) => void, signal?: AbortSignal }} [opts]
+   * @returns {Promise<VideoResult>}
+   */
+  async processVideo(file, { onProgress, signal } = {}) {
+    if (this.videoRunning) throw new Error('aumotion: a video is already being processed');
+    this.videoRunning = true;
+    const { id, promise } = this._call('video', { file });
+    if (onProgress) this._progress.set(id, onProgress);
+    const abort = () => this._worker.postMessage({ id: 0, type: 'cancel', target: id });
+    signal?.addEventListener('abort', abort, { once: true });
+    try {
+      return await promise;
+    } finally {
+      this.videoRunning = false;
+      this._progress.delete(id);
+      signal?.removeEventListener('abort', abort);
+    }
+  }
+
+  /**
+   * The last processed video as a Blob: 'json' (the `aumotion track` document), 'csv', or 'glb'
+   * (`extra.avatar`: the avatar's bytes, `extra.mirror`); 'frames' resolves the JSON frames.
+   * @param {'json'|'csv'|'glb'|'frames'} format
+   * @param {{ avatar?: Uint8Array, mirror?: boolean }} [extra]
+   * @returns {Promise<any>} a Blob ('json', 'csv', 'glb') or the frames (an array of TrackFrame)
+   */
+  download(format, extra = {}) { return this._call('download', { format, ...extra }).promise; }
+
+  dispose() {
+    this._failAll(new Error('aumotion: the pipeline was disposed'));
+    this._worker.terminate();
+  }
+}
+
+/**
+ * The same protocol without a thread: for browsers or pages where a module worker cannot start
+ * (no Worker, or a Content-Security-Policy without `worker-src 'self'`).
+ */
+class InThreadWorker {
+  constructor() {
+    this.onmessage = null;
+    this.onerror = null;
+    this._dispatch = import('./worker/pipelineHost.js').then(({ createPipelineHost }) => createPipelineHost((data) => queueMicrotask(() => this.onmessage?.({ data }))));
+  }
+
+  postMessage(data) { this._dispatch.then((dispatch) => dispatch(data)); }
+  terminate() {}
+}
+
+async function start(worker, options) {
+  const client = new AumotionWorker(worker);
+  try {
+    client.info = { ...(await client.init(options)), inWorker: !(worker instanceof InThreadWorker) };
+    return client;
+  } catch (err) {
+    client.dispose();
+    throw err;
+  }
+}
+
+/**
+ * Starts the pipeline in a module worker and loads the models there (options as createAumotion(),
+ * plus `worker: false` to stay in this thread). Falls back to this thread if the worker cannot start.
+ * `client.info` = { crossOriginIsolated, auThreads, inWorker }.
+ * @param {import('./pipeline.js').AumotionOptions & { worker?: boolean }} [opts]
+ * @returns {Promise<AumotionWorker & { info: WorkerInfo }>}
+ */
+export async function createAumotionWorker({ worker: useWorker = true, ...options } = {}) {
+  if (useWorker && typeof Worker !== 'undefined') {
+    let worker;
+    try {
+      worker = new Worker(new URL('./worker/aumotionWorker.js', import.meta.url), { type: 'module', name: 'aumotion' });
+    } catch {
+      worker = null; // blocked by CSP or unsupported: run in this thread
+    }
+    if (worker) {
+      try {
+        return await start(worker, options);
+      } catch (err) {
+        if (!/worker failed/.test(err.message)) throw err; // a model error is the same in any thread
+      }
+    }
+  }
+  return start(new InThreadWorker(), options);
+}

@@ -1,0 +1,82 @@
+// A processed video, kept compact: one row of typed arrays per frame (about 0.7 kB a frame, so a
+// 10-minute 30 fps clip is ~13 MB), instead of one JS object tree per frame. It turns back into
+// `aumotion track` frames (the JSON schema) one at a time, for the exporters.
+import { AU_COUNT, AU_NAMES } from './auNames.js';
+import { TRACK_SCHEMA_VERSION, trackFrameJSON } from './trackSchema.js';
+
+const ROW = { face: 0, confidence: 1, time: 2, box: 3, aus: 7, quaternion: 31, yawPitchRoll: 35, translation: 38, poseOk: 41, hasAus: 42, landmarks: 43 };
+const ROW_SIZE = ROW.landmarks + 136;
+
+export class TrackRecording {
+  /** @param {{ file?: string, width: number, height: number, fps: number, frames?: number }} source */
+  constructor(source) {
+    this.source = { ...source };
+    this.length = 0;
+    this._rows = new Float32Array(ROW_SIZE * 256);
+  }
+
+  /** Appends one pipeline frame (the reused object from Aumotion.process). */
+  push(frame) {
+    if ((this.length + 1) * ROW_SIZE > this._rows.length) {
+      const grown = new Float32Array(this._rows.length * 2);
+      grown.set(this._rows);
+      this._rows = grown;
+    }
+    const r = this._rows.subarray(this.length * ROW_SIZE, (this.length + 1) * ROW_SIZE);
+    r.fill(0);
+    r[ROW.face] = frame.face ? 1 : 0;
+    r[ROW.confidence] = frame.confidence;
+    r[ROW.time] = frame.time;
+    if (frame.face) {
+      r.set(frame.box, ROW.box);
+      r.set(frame.landmarks, ROW.landmarks);
+      r.set(frame.pose.quaternion, ROW.quaternion);
+      r.set(frame.pose.yawPitchRoll, ROW.yawPitchRoll);
+      r.set(frame.pose.translation, ROW.translation);
+      r[ROW.poseOk] = frame.pose.ok ? 1 : 0;
+      if (frame.aus) { r.set(frame.aus, ROW.aus); r[ROW.hasAus] = 1; }
+    }
+    this.length++;
+  }
+
+  /** Frame `i` in the `aumotion track` JSON schema. */
+  frame(i) {
+    const r = this._rows.subarray(i * ROW_SIZE, (i + 1) * ROW_SIZE);
+    return trackFrameJSON(i, {
+      time: r[ROW.time], face: r[ROW.face] > 0, confidence: r[ROW.confidence],
+      box: r.subarray(ROW.box, ROW.box + 4), landmarks: r.subarray(ROW.landmarks, ROW.landmarks + 136),
+      pose: { quaternion: r.subarray(ROW.quaternion, ROW.quaternion + 4), yawPitchRoll: r.subarray(ROW.yawPitchRoll, ROW.yawPitchRoll + 3), translation: r.subarray(ROW.translation, ROW.translation + 3), ok: r[ROW.poseOk] > 0 },
+      aus: r[ROW.hasAus] > 0 ? r.subarray(ROW.aus, ROW.aus + AU_COUNT) : null,
+    });
+  }
+
+  /** All frames in order (JSON schema), made one at a time. */
+  *frames() {
+    for (let i = 0; i < this.length; i++) yield this.frame(i);
+  }
+
+  /** Compact curves for plots and playback: aus (n x 24), yawPitchRoll (n x 3), quaternion (n x 4), face (n), time ms (n). */
+  curves() {
+    const n = this.length;
+    const out = { aus: new Float32Array(n * AU_COUNT), yawPitchRoll: new Float32Array(n * 3), quaternion: new Float32Array(n * 4), face: new Uint8Array(n), time: new Float64Array(n) };
+    for (let i = 0; i < n; i++) {
+      const r = this._rows.subarray(i * ROW_SIZE, (i + 1) * ROW_SIZE);
+      out.face[i] = r[ROW.face] > 0 && r[ROW.hasAus] > 0 ? 1 : 0;
+      out.time[i] = r[ROW.time];
+      out.aus.set(r.subarray(ROW.aus, ROW.aus + AU_COUNT), i * AU_COUNT);
+      out.yawPitchRoll.set(r.subarray(ROW.yawPitchRoll, ROW.yawPitchRoll + 3), i * 3);
+      out.quaternion.set(r[ROW.poseOk] > 0 ? r.subarray(ROW.quaternion, ROW.quaternion + 4) : [0, 0, 0, 1], i * 4);
+    }
+    return out;
+  }
+
+  /** The `aumotion track` document as string chunks (so a long video never builds one huge string). */
+  *jsonChunks() {
+    let faces = 0;
+    for (let i = 0; i < this.length; i++) faces += this._rows[i * ROW_SIZE + ROW.face] > 0 ? 1 : 0;
+    const head = { schema: TRACK_SCHEMA_VERSION, source: { ...this.source, frames: this.length }, auNames: AU_NAMES, summary: { framesWithFace: faces } };
+    yield JSON.stringify(head).slice(0, -1) + ',"frames":[';
+    for (let i = 0; i < this.length; i++) yield (i ? ',' : '') + JSON.stringify(this.frame(i));
+    yield ']}';
+  }
+}

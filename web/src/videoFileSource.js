@@ -1,0 +1,88 @@
+// Frame-accurate decoding of a video file in the browser (page or worker): mediabunny demuxes
+// (MP4/MOV, WebM/MKV, ...) and WebCodecs' VideoDecoder decodes, so every frame is delivered once,
+// in presentation order, as fast as the decoder goes (not at playback speed, unlike
+// requestVideoFrameCallback, which can skip frames when processing is slower than playback).
+//
+//   const video = await openVideoFile(file);          // { width, height, fps, frameCount, duration }
+//   for await (const { sample, index, time } of video.frames()) { ...; sample.close(); }
+import { ALL_FORMATS, BlobSource, Input, VideoSampleSink } from 'mediabunny';
+import { MediaError } from './mediaError.js';
+
+/** Largest file accepted (a 10-minute 1080p clip is well below). */
+export const MAX_VIDEO_BYTES = 4 * 1024 ** 3;
+
+/**
+ * @param {Blob} file
+ * @returns {Promise<{ width: number, height: number, fps: number, frameCount: number, duration: number, codec: string|null,
+ *   frames(): AsyncGenerator<{ sample: import('mediabunny').VideoSample, index: number, time: number }>, close(): void }>}
+ */
+export async function openVideoFile(file) {
+  const name = file.name ? `"${file.name}"` : 'the file';
+  if (!file.size) throw new MediaError(`${name} is empty.`, 'EMPTY');
+  if (file.size > MAX_VIDEO_BYTES) throw new MediaError(`${name} is larger than ${MAX_VIDEO_BYTES / 1024 ** 3} GB.`, 'TOO_LARGE');
+  const input = new Input({ source: new BlobSource(file), formats: ALL_FORMATS });
+  let track;
+  try {
+    track = await input.getPrimaryVideoTrack();
+  } catch (err) {
+    const head = new Uint8Array(await file.slice(0, 512).arrayBuffer());
+    if (String.fromCharCode(...head.subarray(4, 8)) === 'ftyp' && /moov/i.test(err.message)) {
+      throw new MediaError(`${name} is truncated or incomplete: its index (the MP4 "moov" box) is missing, e.g. because the recording or the download was interrupted.`, 'TRUNCATED');
+    }
+    if (isText(head)) throw new MediaError(`${name} is not a video: the file contains text.`, 'NOT_MEDIA');
+    throw new MediaError(`${name} is not a video this page can read (${err.message}).`, 'NOT_MEDIA');
+  }
+  if (!track) {
+    const tracks = await input.getTracks().catch(() => []);
+    if (tracks.some((t) => t.isAudioTrack?.() ?? t.type === 'audio')) throw new MediaError(`${name} has no video track (only audio).`, 'NO_VIDEO');
+    throw new MediaError(`${name} has no video track this page can read.`, 'NO_VIDEO');
+  }
+  const codec = track.codec ?? null;
+  if (!(await track.canDecode())) {
+    throw new MediaError(`${name} uses a video codec this browser cannot decode (${codec ?? 'unknown'}). Convert it to H.264 MP4 or VP9 WebM.`, 'CODEC');
+  }
+  let stats;
+  try {
+    stats = await track.computePacketStats();
+  } catch (err) {
+    throw new MediaError(`${name} is corrupt (${err.message}).`, 'NOT_MEDIA');
+  }
+  // The container's own duration against the frames actually in the file: a file cut short (an
+  // interrupted download) keeps its header, so it is refused here rather than half processed.
+  const declared = await track.getDurationFromMetadata().catch(() => null);
+  const present = stats.packetCount && stats.averagePacketRate > 0 ? stats.packetCount / stats.averagePacketRate : 0;
+  if (declared > 0 && present < declared * 0.9 - 0.5) {
+    throw new MediaError(`${name} is truncated: its header describes ${declared.toFixed(1)} s of video, but the file ends ${stats.packetCount ? `after ${present.toFixed(1)} s (${stats.packetCount} frames)` : 'before the first frame'}.`, 'TRUNCATED');
+  }
+  if (!stats.packetCount) throw new MediaError(`${name} has no video frames.`, 'EMPTY');
+  const duration = await track.computeDuration();
+  return {
+    width: track.displayWidth,
+    height: track.displayHeight,
+    fps: stats.averagePacketRate,
+    frameCount: stats.packetCount,
+    duration,
+    codec,
+    async *frames() {
+      const sink = new VideoSampleSink(track);
+      let index = 0;
+      try {
+        for await (const sample of sink.samples()) {
+          yield { sample, index, time: sample.timestamp * 1000 };
+          index++;
+        }
+      } catch (err) {
+        if (err instanceof MediaError) throw err;
+        throw new MediaError(`${name} could not be decoded after frame ${index} (${err.message}).`, 'DECODE');
+      }
+    },
+    close() { input.dispose?.(); },
+  };
+}
+
+/** Whether the first bytes of a file look like text (UTF-8 without control characters). */
+function isText(bytes) {
+  if (!bytes.length) return false;
+  const text = new TextDecoder().decode(bytes).slice(0, bytes.length >= 512 ? -3 : undefined); // a character cut at the end is fine
+  return !text.includes('\ufffd') && !/[\x00-\x08\x0e-\x1f\x7f]/.test(text);
+}

@@ -1,0 +1,122 @@
+// The pipeline host: runs the pipeline for AumotionWorker (web/src/aumotionWorkerClient.js), in a
+// Web Worker (aumotionWorker.js) so the page stays smooth, or in the page itself as the fallback.
+// Messages are { id, type, ... } requests and { id, ok, result | error } replies, plus
+// { type: 'progress' } events while a video runs.
+//
+// Frames arrive as transferred ImageBitmap/VideoFrame (never copied) and are read back to RGBA here.
+// A dropped video is demuxed and decoded here too (mediabunny + WebCodecs), every frame, and kept as
+// a compact TrackRecording; downloads are built here from it, so big data never crosses threads twice.
+import { createAumotion } from '../pipeline.js';
+import { PixelReader } from '../pixelReader.js';
+import { TrackRecording } from '../trackRecording.js';
+import { openVideoFile } from '../videoFileSource.js';
+import { exportAnimationGlb } from '../animationExporter.js';
+import { trackToCsv } from '../trackExport.js';
+
+/** @param {(message: object, transfer?: Transferable[]) => void} post */
+export function createPipelineHost(post) {
+  let pipeline = null;
+  const reader = new PixelReader();
+  let recording = null;
+  const cancelled = new Set();
+
+  const handlers = {
+    async init({ options }) {
+      pipeline = await createAumotion(options ?? {});
+      return { crossOriginIsolated: globalThis.crossOriginIsolated === true, auThreads: pipeline.regressor?.threads ?? 0 };
+    },
+
+    async frame({ image, time }) {
+      try {
+        const w = image.displayWidth ?? image.width, h = image.displayHeight ?? image.height;
+        const pixels = reader.read(image, w, h);
+        const frame = await pipeline.process(pixels.data, w, h, time);
+        return { ...summarize(frame), width: w, height: h };
+      } finally {
+        image.close?.();
+      }
+    },
+
+    reset() { pipeline.reset(); },
+    smoothing({ smoothing }) { pipeline.setSmoothing(smoothing); },
+
+    async video({ id, file }) {
+      const video = await openVideoFile(file);
+      pipeline.reset();
+      recording = new TrackRecording({ file: file.name ?? 'video', width: video.width, height: video.height, fps: video.fps, frames: video.frameCount });
+      const started = performance.now();
+      let lastPost = 0, latest = null;
+      try {
+        for await (const { sample, index, time } of video.frames()) {
+          try {
+            if (cancelled.has(id)) break;
+            const pixels = reader.read(sample, video.width, video.height);
+            const frame = await pipeline.process(pixels.data, video.width, video.height, time);
+            recording.push(frame);
+            if (performance.now() - lastPost > 100) latest = summarize(frame);
+          } finally {
+            sample.close();
+          }
+          const now = performance.now();
+          if (now - lastPost > 100 || index + 1 === video.frameCount) {
+            lastPost = now;
+            post({ type: 'progress', id, done: index + 1, total: video.frameCount, fps: (index + 1) / ((now - started) / 1000), latest });
+          }
+        }
+      } finally {
+        video.close();
+        pipeline.reset();
+      }
+      if (cancelled.delete(id)) return { cancelled: true, frames: recording.length };
+      return { cancelled: false, source: recording.source, frames: recording.length, seconds: (performance.now() - started) / 1000, curves: recording.curves() };
+    },
+
+    cancel({ target }) { cancelled.add(target); },
+
+    /**
+     * Downloads of the last processed video as a Blob: 'json' (the `aumotion track` document), 'csv',
+     * or 'glb' (`avatar` bytes + the animation; `mirror` as the avatar shows it); 'frames': JSON frames.
+     */
+    async download({ format, avatar, mirror = false }) {
+      if (!recording) throw new Error('aumotion: no processed video yet');
+      if (format === 'json') return new Blob([...recording.jsonChunks()], { type: 'application/json' });
+      if (format === 'csv') return new Blob([trackToCsv({ frames: recording.frames() })], { type: 'text/csv' });
+      if (format === 'glb') {
+        const glb = await exportAnimationGlb({ avatar, frames: Array.from(recording.frames()), fps: recording.source.fps, mirror });
+        return new Blob([glb], { type: 'model/gltf-binary' });
+      }
+      if (format === 'frames') return Array.from(recording.frames());
+      throw new Error(`aumotion: unknown download format "${format}"`);
+    },
+  };
+
+  /** What the page needs of a frame: the JSON schema frame (with `aus`), plus per-stage ms. */
+  function summarize(frame) {
+    return {
+      index: frame.index, time: frame.time, face: frame.face, mode: frame.mode, confidence: frame.confidence,
+      box: frame.face ? Array.from(frame.box) : null,
+      landmarks: frame.face ? Float32Array.from(frame.landmarks) : null,
+      aus: frame.aus ? Float32Array.from(frame.aus) : null,
+      pose: frame.face && frame.pose.ok ? { quaternion: Array.from(frame.pose.quaternion), yawPitchRoll: Array.from(frame.pose.yawPitchRoll), translation: Array.from(frame.pose.translation), ok: true } : null,
+      ms: { ...frame.ms },
+    };
+  }
+
+  return async function dispatch(data) {
+    const { id, type } = data;
+    const handler = handlers[type];
+    try {
+      if (!handler) throw new Error(`aumotion worker: unknown request "${type}"`);
+      if (type !== 'init' && !pipeline) throw new Error('aumotion worker: not initialised');
+      const result = await handler(data);
+      post({ id, ok: true, result }, transferables(result));
+    } catch (err) {
+      post({ id, ok: false, error: { message: err.message, code: err.code ?? null, name: err.name } });
+    }
+  };
+}
+
+function transferables(result) {
+  if (!result?.curves) return [];
+  return Object.values(result.curves).map((a) => a.buffer);
+}
