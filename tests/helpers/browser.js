@@ -74,5 +74,12 @@ export const IMPORT_MAP = {
     three: '/node_modules/three/build/three.module.js',
     'three/examples/jsm/': '/node_modules/three/examples/jsm/',
     'three/addons/': '/node_modules/three/examples/jsm/',
+    mediabunny: '/node_modules/mediabunny/dist/bundles/mediabunny.mjs',
+    '@gltf-transform/core': '/node_modules/@gltf-transform/core/dist/index.js',
+    '@gltf-transform/extensions': '/node_modules/@gltf-transform/extensions/dist/index.js',
+    'property-graph': '/node_modules/property-graph/dist/index.mjs',
+    'ktx-parse': '/node_modules/ktx-parse/dist/ktx-parse.modern.js',
+    'meshoptimizer/decoder': '/node_modules/meshoptimizer/meshopt_decoder.mjs',
+    'meshoptimizer/encoder': '/node_modules/meshoptimizer/meshopt_encoder.js',
   },
 };

@@ -411,7 +411,9 @@ export class AumotionAvatarElement extends HTMLElement {
     return err;
   }
 
-  _hideMessage() { this._message.hidden = true; }
+  _hideMessage() {
+    if (this._renderer !== null) this._message.hidden = true; // "no WebGL" stays: it does not go away
+  }
 
   dispose() {
     this.stopCamera();

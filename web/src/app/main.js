@@ -6,15 +6,10 @@ import { AU_NAMES } from '../auNames.js';
 import { createAuBars } from './auBars.js';
 import { createTimeline } from './timeline.js';
 
-defineAumotionAvatar();
 const $ = (id) => document.getElementById(id);
 const avatar = $('avatar');
 const camera = $('camera'), playback = $('playback'), overlay = $('overlay');
 const ctx = overlay.getContext('2d');
-const bars = createAuBars($('au-bars'), AU_NAMES, {
-  gain: (id) => avatar.calibration.gain[AU_NAMES.indexOf(id)],
-  setGain: (id, g) => avatar.setGain(id, g),
-});
 
 function showError(message) {
   $('error').textContent = message;
@@ -28,7 +23,12 @@ avatar.addEventListener('avatarload', (e) => {
   bars.markMissing(missing);
   $('avatar-info').textContent = missing.length ? `This avatar cannot show: ${missing.join(', ')}.` : 'This avatar shows all 24 action units.';
 });
-customElements.whenDefined('aumotion-avatar').then(() => avatar.ready).then(() => {
+defineAumotionAvatar(); // after the listeners: the element reports a missing WebGL as it connects
+const bars = createAuBars($('au-bars'), AU_NAMES, {
+  gain: (id) => avatar.calibration.gain[AU_NAMES.indexOf(id)],
+  setGain: (id, g) => avatar.setGain(id, g),
+});
+avatar.ready.then(() => {
   const { inWorker, crossOriginIsolated, auThreads } = avatar.pipeline.info;
   status(`Ready (pipeline ${inWorker ? 'in a worker' : 'on the page thread'}, AU model on ${auThreads} thread${auThreads === 1 ? '' : 's'}${crossOriginIsolated ? ', page cross-origin isolated' : ''}).`);
 }, () => status('Models failed to load.'));
