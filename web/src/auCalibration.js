@@ -9,6 +9,7 @@ import { AU_COUNT, AU_NAMES } from './auNames.js';
 export const CALIBRATION_VERSION = 1;
 
 export class AuCalibration {
+  /** @param {{ baseline?: ArrayLike<number>, gain?: ArrayLike<number> }} [init] 24 values each, AU_NAMES order */
   constructor({ baseline, gain } = {}) {
     this.baseline = Float32Array.from(baseline ?? new Array(AU_COUNT).fill(0));
     this.gain = Float32Array.from(gain ?? new Array(AU_COUNT).fill(1));
@@ -22,6 +23,7 @@ export class AuCalibration {
   /** Starts collecting neutral-face samples (call addSample per frame, then finish). */
   begin() { this._samples = []; }
 
+  /** @param {ArrayLike<number>|null} aus */
   addSample(aus) {
     if (this._samples && aus) this._samples.push(Float32Array.from(aus));
   }
@@ -38,6 +40,7 @@ export class AuCalibration {
     return samples.length;
   }
 
+  /** @param {string} auId one of AU_NAMES @param {number} gain 0..10 */
   setGain(auId, gain) {
     const k = AU_NAMES.indexOf(auId);
     if (k < 0) throw new RangeError(`aumotion: unknown AU "${auId}"`);
@@ -45,7 +48,11 @@ export class AuCalibration {
     this.gain[k] = gain;
   }
 
-  /** Calibrated copy of `aus` (this.out, reused); null stays null. */
+  /**
+   * Calibrated copy of `aus` (this.out, reused); null stays null.
+   * @param {ArrayLike<number>|null} aus
+   * @returns {Float32Array|null}
+   */
   apply(aus) {
     if (!aus) return null;
     for (let k = 0; k < AU_COUNT; k++) {

@@ -217,6 +217,7 @@ export class AumotionAvatarElement extends HTMLElement {
 
   async _startCamera() {
     if (this.stream) return;
+    if (!this.pipeline) throw this._fail('MODELS', 'The camera cannot start: the face models did not load (see the message above, then reload the page).');
     if (!navigator.mediaDevices?.getUserMedia) {
       throw this._fail('NO_CAMERA', 'This browser gives no camera access here (getUserMedia needs a secure https:// or localhost page).');
     }
