@@ -1,20 +1,53 @@
 #!/usr/bin/env node
-// `npm run bench`: per-stage cost of the tracker on 640x480 frames, WASM (Node) and native, on the
-// same frames. Writes docs/BENCHMARKS.md (regenerated, never hand-edited).
+// `npm run bench`: aumotion stage by stage against MediaPipe Face Landmarker, on the same frames.
+//
+//   Node (WASM) and native: the tracker and AU stages, as before.
+//   Headless Chromium (tests/bench/browser-bench.{html,js}): each clip's frames are decoded once
+//   (ffmpeg) and served as raw RGBA; one page per thread count times our whole process() and
+//   MediaPipe's detectForVideo() on the same ImageData frames, interleaved in blocks, then our
+//   stages one by one; fresh pages (new browser contexts, empty caches) measure cold start, bytes
+//   downloaded and memory of each pipeline alone.
+//
+// Writes docs/BENCHMARKS.md (regenerated: never edit it by hand). `npm run bench -- --quick` is a
+// smoke run: a few synthetic frames, every code path, no report (BENCH_DEBUG=1 prints the report
+// and the raw cold-page results). It fails (exit 1) when a page errs or a pipeline finds no face.
+// Without ../shared the clips and MediaPipe's model are absent: the bench runs on synthetic frames
+// and the MediaPipe columns read "n/a (needs ../shared)".
 import { spawnSync } from 'node:child_process';
-import { createServer } from 'node:http';
-import { existsSync, mkdtempSync, readFileSync, rmSync, statSync, writeFileSync } from 'node:fs';
-import { extname, normalize } from 'node:path';
-import { cpus, tmpdir } from 'node:os';
+import { existsSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
+import { cpus, loadavg, release, tmpdir, totalmem } from 'node:os';
 import { join } from 'node:path';
+import { gzipSync } from 'node:zlib';
 import { createFaceTracker } from '../../web/src/faceTracker.js';
 import { loadCore } from '../../web/src/core.js';
 import { createAuRegressor, AU_INPUT_SIZE, AU_MODEL_FLOAT_URL } from '../../web/src/auRegressor.js';
+import { AU_NAMES } from '../../web/src/auNames.js';
 import { ROOT, SHARED, HAVE_SHARED, HAVE_FFMPEG, samplePhoto, warpFrame } from '../helpers/fixtures.js';
+import { HAVE_CHROMIUM, CHROMIUM_ARGS, IMPORT_MAP, serveRepo, launchChromium } from '../helpers/browser.js';
 import { stats, timeStages } from './stages.js';
 
 const W = 640, H = 480;
-const CLIPS = ['liveportrait_driving--d0.mp4', 'pyfeat_testdata--single_face.mp4', 'spectre_mead--M003_level_1_happy_024.mp4'];
+const CLIPS = [
+  'liveportrait_driving--d0.mp4', 'pyfeat_testdata--single_face.mp4', 'spectre_mead--M003_level_1_happy_024.mp4',
+  'sadtalker_ref--WDA_AlexandriaOcasioCortez_000.mp4',
+];
+const QUICK = process.argv.includes('--quick');
+const MAX_FRAMES = QUICK ? 12 : 150; // per clip
+const COLD_REPS = QUICK ? 1 : 5; // fresh pages per pipeline (median)
+const PASSES = QUICK ? 1 : 2; // timed passes over each clip per page
+const COLD_FRAMES = QUICK ? 4 : 30; // frames after the first, before the memory reading
+const BLOCK = 10; // frames per pipeline turn in the interleaved timing
+const GOAL_FRAME = 0.5, GOAL_COLD = 1.0; // ours/MediaPipe goals (issue 7)
+const TEACHER = join(SHARED, 'teacher', 'face_landmarker.task');
+const HAVE_MP = HAVE_SHARED && existsSync(TEACHER);
+const NA_MP = 'n/a (needs ../shared)';
+const DEFAULT_AVATAR = join(ROOT, 'public', 'avatars', 'aumotion-head.glb');
+const HAVE_RIG = existsSync(join(ROOT, 'web', 'src', 'avatarRig.js'));
+// Browser flag: performance.memory is not rounded.
+const MEMORY_ARGS = ['--enable-precise-memory-info'];
+
+// ---------------------------------------------------------------------------------------------
+// Frames
 
 function decodeScaled(clip, maxFrames) {
   const r = spawnSync('ffmpeg', ['-v', 'error', '-i', join(SHARED, 'videos', clip), '-frames:v', String(maxFrames),
@@ -23,6 +56,12 @@ function decodeScaled(clip, maxFrames) {
   const frames = [];
   for (let off = 0; off + W * H * 4 <= r.stdout.length; off += W * H * 4) frames.push(new Uint8Array(r.stdout.subarray(off, off + W * H * 4)));
   return frames;
+}
+
+function clipFps(clip) {
+  const r = spawnSync('ffprobe', ['-v', 'error', '-select_streams', 'v:0', '-show_entries', 'stream=r_frame_rate', '-of', 'csv=p=0', join(SHARED, 'videos', clip)], { encoding: 'utf8' });
+  const [a, b] = String(r.stdout ?? '').trim().split('/').map(Number);
+  return a > 0 ? a / (b || 1) : 30;
 }
 
 function syntheticFrames(count) {
@@ -36,6 +75,8 @@ function syntheticFrames(count) {
   return frames;
 }
 
+// ---------------------------------------------------------------------------------------------
+// Node (WASM) and native
 
 async function benchWasm(frames) {
   const tracker = await createFaceTracker();
@@ -94,98 +135,632 @@ function benchNative(frames) {
     const r = spawnSync(exe, [join(ROOT, 'models', 'sdm68.bin'), join(ROOT, 'models', 'face_detector.bin'), String(W), String(H), raw], { encoding: 'utf8', maxBuffer: 1 << 28 });
     const m = /([\d.]+) ms\/frame/.exec(r.stderr);
     const e = spawnSync(join(ROOT, 'build', 'native', 'epnp_test'), [], { encoding: 'utf8' });
-    const us = /([\d.]+)\s*(?:us|µs)/.exec(e.stdout);
+    const us = /([\d.]+)\s*(?:us|µs)/.exec(e.stdout ?? '');
     return { processMean: m ? Number(m[1]) : null, epnpMs: us ? Number(us[1]) / 1000 : null };
   } finally {
     rmSync(dir, { recursive: true, force: true });
   }
 }
 
-const MIME = { '.html': 'text/html', '.js': 'text/javascript', '.mjs': 'text/javascript', '.wasm': 'application/wasm', '.json': 'application/json' };
+// ---------------------------------------------------------------------------------------------
+// Chromium
 
-// Static server for the repository (cross-origin isolated, like the app's dev server) plus the
-// bench frames at /frames.rgba. Loopback only.
-function serve(frames) {
-  const body = Buffer.concat(frames.map((f) => Buffer.from(f)));
-  const server = createServer((req, res) => {
-    const headers = { 'Cross-Origin-Opener-Policy': 'same-origin', 'Cross-Origin-Embedder-Policy': 'require-corp' };
-    const path = decodeURIComponent(new URL(req.url, 'http://x').pathname);
-    if (path === '/frames.rgba') return res.writeHead(200, { ...headers, 'Content-Type': 'application/octet-stream' }).end(body);
-    const file = normalize(join(ROOT, path));
-    if (!file.startsWith(ROOT) || !existsSync(file) || statSync(file).isDirectory()) return res.writeHead(404, headers).end();
-    res.writeHead(200, { ...headers, 'Content-Type': MIME[extname(file)] ?? 'application/octet-stream' }).end(readFileSync(file));
-  });
-  return new Promise((resolve) => server.listen(0, '127.0.0.1', () => resolve(server)));
+function benchPage() {
+  const importMap = {
+    imports: {
+      ...IMPORT_MAP.imports,
+      '@mediapipe/tasks-vision': '/node_modules/@mediapipe/tasks-vision/vision_bundle.mjs',
+    },
+  };
+  return readFileSync(join(ROOT, 'tests', 'bench', 'browser-bench.html'), 'utf8').replace('__IMPORT_MAP__', JSON.stringify(importMap));
 }
 
-async function benchChromium(frames) {
-  if (!existsSync('/usr/bin/chromium')) return null;
-  const { chromium } = await import('playwright-core');
-  const server = await serve(frames);
-  const browser = await chromium.launch({ executablePath: '/usr/bin/chromium', args: ['--no-sandbox', '--disable-background-networking', '--use-angle=swiftshader', '--enable-unsafe-swiftshader'] });
-  try {
-    const out = {};
-    for (const threads of [1, 2]) {
-      const page = await browser.newPage();
-      await page.goto(`http://127.0.0.1:${server.address().port}/tests/bench/browser-bench.html`);
-      await page.waitForFunction(() => window.benchReady === true);
-      out[threads] = await page.evaluate((o) => window.runBench(o), { width: W, height: H, count: frames.length, threads });
-      await page.close();
+// Bytes a pipeline downloads: everything its page fetched but the bench's own page, module and frames.
+const SCAFFOLD = (path) => path.startsWith('/tests/') || path.startsWith('/bench/');
+const gzipCache = new Map();
+function downloads(served, routes) {
+  const files = [];
+  for (const { path, status, bytes } of served) {
+    if (status !== 200 || SCAFFOLD(path)) continue;
+    if (!gzipCache.has(path)) {
+      const body = routes[path]?.body ?? routes[path] ?? readFileSync(join(ROOT, path));
+      gzipCache.set(path, gzipSync(body, { level: 6 }).length);
     }
-    return { version: browser.version(), ...out };
+    files.push({ path, bytes, gzip: gzipCache.get(path) });
+  }
+  return { bytes: files.reduce((a, f) => a + f.bytes, 0), gzip: files.reduce((a, f) => a + f.gzip, 0), files };
+}
+
+async function benchChromium(sets) {
+  if (!HAVE_CHROMIUM) return null;
+  const frameBytes = (frames) => Buffer.concat(frames.map((f) => Buffer.from(f.buffer, f.byteOffset, f.byteLength)));
+  const cold = sets[0].frames;
+  const routes = {
+    '/tests/bench/browser-bench.html': { body: Buffer.from(benchPage()), type: 'text/html' },
+    '/bench/frame0.rgba': frameBytes(cold.slice(0, 1)),
+    '/bench/cold.rgba': frameBytes(Array.from({ length: COLD_FRAMES }, (_, i) => cold[(i + 1) % cold.length])),
+  };
+  sets.forEach((s, k) => { routes[`/bench/frames/${k}.rgba`] = frameBytes(s.frames); });
+  if (HAVE_MP) routes['/shared/face_landmarker.task'] = readFileSync(TEACHER);
+  let avatar = null;
+  if (HAVE_RIG && existsSync(DEFAULT_AVATAR)) avatar = { url: '/public/avatars/aumotion-head.glb', label: 'public/avatars/aumotion-head.glb' };
+  const server = await serveRepo(routes);
+  const browser = await launchChromium(MEMORY_ARGS);
+  const errors = [], outside = new Map(); // request -> the pages that made it
+  const open = async (query, label) => {
+    const context = await browser.newContext(); // its own empty HTTP and code caches
+    // Nothing leaves the machine: requests to other hosts are aborted and listed in the report.
+    await context.route((url) => url.hostname !== '127.0.0.1', (route) => {
+      const key = `${route.request().method()} ${route.request().url()}`;
+      outside.set(key, new Set([...(outside.get(key) ?? []), label]));
+      return route.abort();
+    });
+    const page = await context.newPage();
+    page.on('pageerror', (e) => errors.push(String(e.message ?? e)));
+    page.on('console', (m) => { if (m.type() === 'error' && !/^INFO:|ERR_FAILED|ERR_BLOCKED/.test(m.text())) errors.push(m.text()); });
+    page.on('requestfailed', (r) => { if (new URL(r.url()).hostname === '127.0.0.1') errors.push(`request failed: ${r.url()} (${r.failure()?.errorText})`); });
+    const from = server.responses.length;
+    await page.goto(server.url(`/tests/bench/browser-bench.html${query}`));
+    return { context, page, served: () => server.responses.slice(from) };
+  };
+  const coldPage = async (pipeline, threads) => {
+    const q = new URLSearchParams({ mode: pipeline ? 'cold' : 'baseline', w: W, h: H, frames: COLD_FRAMES });
+    if (pipeline) q.set('pipeline', pipeline);
+    if (threads) q.set('threads', threads);
+    if (pipeline === 'mediapipe') q.set('model', '/shared/face_landmarker.task');
+    const { context, page, served } = await open(`?${q}`, pipeline === 'mediapipe' ? 'MediaPipe' : pipeline ? 'ours' : 'baseline');
+    try {
+      await page.waitForFunction(() => window.benchResult !== undefined, null, { timeout: 180000 });
+      const r = await page.evaluate(() => window.benchResult);
+      if (r.error) throw new Error(`cold page ${pipeline}: ${r.error}`);
+      return { ...r, download: downloads(served(), routes) };
+    } finally {
+      await context.close();
+    }
+  };
+  try {
+    const baseline = await coldPage(null); // also warms the browser up
+    const coldRuns = { ours1: [], ours2: [], mediapipe: [] };
+    const defaultRun = await coldPage('ours', null); // the pipeline's default thread count
+    for (let rep = 0; rep < COLD_REPS; rep++) {
+      coldRuns.ours1.push(await coldPage('ours', 1));
+      if (HAVE_MP) coldRuns.mediapipe.push(await coldPage('mediapipe'));
+      coldRuns.ours2.push(await coldPage('ours', 2));
+    }
+    const timing = [];
+    for (let k = 0; k < sets.length; k++) {
+      const perThreads = {};
+      for (const threads of [1, 2]) {
+        const { context, page } = await open('', 'ours + MediaPipe timing');
+        try {
+          await page.waitForFunction(() => window.benchReady === true);
+          perThreads[threads] = await page.evaluate((o) => window.runTiming(o), {
+            w: W, h: H, count: sets[k].frames.length, threads, fps: sets[k].fps, frames: `/bench/frames/${k}.rgba`, block: BLOCK, passes: PASSES,
+            warmup: QUICK ? 4 : 20, detectFrames: QUICK ? 3 : 15,
+            model: HAVE_MP ? '/shared/face_landmarker.task' : null, avatar: threads === 1 ? avatar?.url ?? null : null,
+          });
+        } finally {
+          await context.close();
+        }
+        const t = perThreads[threads];
+        const rig = t.stages.rig ? `, rig ${t.stages.rig.error ?? `${fmt(t.stages.rig.median)} ms`}` : '';
+        console.log(`  chromium ${sets[k].name} ${threads} thr: ours ${fmt(t.ours.median)} ms, MediaPipe ${fmt(t.mediapipe?.median)} ms (track ${fmt(t.stages.track.median)}, crop ${fmt(t.stages.crop.median)}, AU ${fmt(t.stages.au.median)}, detect ${fmt(t.stages.detect.median)}${rig})`);
+      }
+      timing.push(perThreads);
+    }
+    return { version: browser.version(), baseline, defaultRun, coldRuns, timing, avatar, errors: [...new Set(errors)], outside: [...outside].map(([request, pages]) => ({ request, pages: [...pages] })) };
   } finally {
     await browser.close();
     server.close();
   }
 }
 
-const fmt = (v) => (v == null ? 'n/a' : v < 0.1 ? v.toFixed(4) : v.toFixed(2));
+// ---------------------------------------------------------------------------------------------
+// Agreement with MediaPipe (the mapping of models/au/aus.py and the pose of models/au/teacher.py)
+
+// AUs averaged over MediaPipe's Left and Right (aus.py _MEAN_LR); MediaPipe's Left is the
+// subject's own left like ours (aus.py TEACHER_LR_IS_IMAGE_SIDE = False): no swap.
+const MEAN_LR = new Set(['mouthUpperUp', 'mouthLowerDown', 'mouthFrown', 'noseSneer']);
+
+function mediapipeAus(scores, names) {
+  const at = new Map(names.map((n, i) => [n, i]));
+  const get = (n) => {
+    if (!at.has(n)) throw new Error(`MediaPipe has no blendshape "${n}"`);
+    return scores[at.get(n)];
+  };
+  return AU_NAMES.map((au) => Math.min(1, Math.max(0, MEAN_LR.has(au) ? 0.5 * get(`${au}Left`) + 0.5 * get(`${au}Right`) : get(au))));
+}
+
+const det3 = (m) => m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+
+/** Nearest rotation (polar factor U V^T of the SVD, as teacher.py _orthonormal) by Newton's iteration. */
+function orthonormal(R) {
+  let X = R.map((r) => [...r]);
+  for (let it = 0; it < 50; it++) {
+    const d = det3(X);
+    // inverse transpose = cofactor matrix / det
+    const C = [
+      [X[1][1] * X[2][2] - X[1][2] * X[2][1], X[1][2] * X[2][0] - X[1][0] * X[2][2], X[1][0] * X[2][1] - X[1][1] * X[2][0]],
+      [X[0][2] * X[2][1] - X[0][1] * X[2][2], X[0][0] * X[2][2] - X[0][2] * X[2][0], X[0][1] * X[2][0] - X[0][0] * X[2][1]],
+      [X[0][1] * X[1][2] - X[0][2] * X[1][1], X[0][2] * X[1][0] - X[0][0] * X[1][2], X[0][0] * X[1][1] - X[0][1] * X[1][0]],
+    ];
+    let change = 0;
+    const N = X.map((row, i) => row.map((v, j) => { const n = 0.5 * (v + C[i][j] / d); change = Math.max(change, Math.abs(n - v)); return n; }));
+    X = N;
+    if (change < 1e-12) break;
+  }
+  return X;
+}
+
+/** teacher.py matrix_to_yaw_pitch_roll (= wasm/src/epnp.cpp matrixToYawPitchRoll), degrees. */
+function matrixToYawPitchRoll(R) {
+  const s = Math.min(1, Math.max(-1, -R[1][2]));
+  let yaw, roll;
+  if (Math.abs(s) < 0.9999999) {
+    yaw = Math.atan2(R[0][2], R[2][2]);
+    roll = Math.atan2(R[1][0], R[1][1]);
+  } else {
+    yaw = Math.atan2(-R[2][0], R[0][0]);
+    roll = 0;
+  }
+  const deg = 180 / Math.PI;
+  return [yaw * deg, -Math.asin(s) * deg, roll * deg];
+}
+
+/** MediaPipe's facial transformation matrix (Matrix.data is column-major) -> yaw, pitch, roll. */
+function mediapipeYawPitchRoll({ matrix, rows, columns }) {
+  if (rows !== 4 || columns !== 4) throw new Error(`MediaPipe matrix is ${rows}x${columns}`);
+  const R = [0, 1, 2].map((r) => [0, 1, 2].map((c) => matrix[c * 4 + r]));
+  if (!(det3(R) > 0)) return null; // a reflection: teacher.py flips an axis; never seen, skipped
+  return matrixToYawPitchRoll(orthonormal(R));
+}
+
+function pearson(a, b) {
+  const n = a.length, ma = a.reduce((s, v) => s + v, 0) / n, mb = b.reduce((s, v) => s + v, 0) / n;
+  let sab = 0, saa = 0, sbb = 0;
+  for (let i = 0; i < n; i++) { sab += (a[i] - ma) * (b[i] - mb); saa += (a[i] - ma) ** 2; sbb += (b[i] - mb) ** 2; }
+  return saa > 0 && sbb > 0 ? sab / Math.sqrt(saa * sbb) : null;
+}
+const sd = (a) => { const m = a.reduce((s, v) => s + v, 0) / a.length; return Math.sqrt(a.reduce((s, v) => s + (v - m) ** 2, 0) / a.length); };
+const mean = (a) => (a.length ? a.reduce((s, v) => s + v, 0) / a.length : null);
+const ACTIVE_SD = 0.02; // an AU enters the mean r only where MediaPipe's value moves (sd over the clip)
+
+/** Per-frame pairs where both found a face: ours (smoothed product output and raw), MediaPipe. */
+function pairs(t) {
+  const out = [];
+  if (!t.mpOut) return out;
+  for (let i = 0; i < t.n; i++) {
+    const o = t.oursOut[i], m = t.mpOut[i];
+    if (!o?.aus || !t.raw[i] || !m?.face) continue;
+    out.push({ ours: o.aus, raw: t.raw[i], mp: mediapipeAus(m.scores, t.mpNames), oursYpr: o.ypr, mpYpr: mediapipeYawPitchRoll(m) });
+  }
+  return out;
+}
+
+function agreement(ps) {
+  if (!ps.length) return null;
+  const perAu = AU_NAMES.map((_, k) => {
+    const mp = ps.map((p) => p.mp[k]), ours = ps.map((p) => p.ours[k]), raw = ps.map((p) => p.raw[k]);
+    return {
+      mae: mean(ps.map((p) => Math.abs(p.ours[k] - p.mp[k]))), maeRaw: mean(ps.map((p) => Math.abs(p.raw[k] - p.mp[k]))),
+      r: pearson(ours, mp), rRaw: pearson(raw, mp), mpSd: sd(mp), mpMean: mean(mp), oursMean: mean(ours),
+    };
+  });
+  const active = perAu.filter((a) => a.mpSd >= ACTIVE_SD && a.r != null);
+  const activeRaw = perAu.filter((a) => a.mpSd >= ACTIVE_SD && a.rRaw != null);
+  const poses = ps.filter((p) => p.oursYpr && p.mpYpr);
+  const angle = (j) => (poses.length ? mean(poses.map((p) => Math.abs(p.oursYpr[j] - p.mpYpr[j]))) : null);
+  const bias = (j) => (poses.length ? mean(poses.map((p) => p.oursYpr[j] - p.mpYpr[j])) : null);
+  return {
+    frames: ps.length, poseFrames: poses.length, perAu,
+    mae: mean(perAu.map((a) => a.mae)), maeRaw: mean(perAu.map((a) => a.maeRaw)),
+    r: mean(active.map((a) => a.r)), rRaw: mean(activeRaw.map((a) => a.rRaw)), activeAus: active.length,
+    yaw: angle(0), pitch: angle(1), roll: angle(2), yawBias: bias(0), pitchBias: bias(1), rollBias: bias(2),
+  };
+}
+
+// ---------------------------------------------------------------------------------------------
+// Report
+
+const fmt = (v, d) => (v == null || Number.isNaN(v) ? 'n/a' : d != null ? v.toFixed(d) : Math.abs(v) < 0.1 ? v.toFixed(4) : v.toFixed(2));
+const fmtRatio = (v) => (v == null ? 'n/a' : `${v.toFixed(2)}×`);
+const MB = (b) => (b == null ? 'n/a' : Math.abs(b) >= 2 ** 20 / 10 ? `${(b / 2 ** 20).toFixed(1)} MB` : `${(b / 1024).toFixed(1)} KB`);
+const median = (xs) => { const s = xs.filter((v) => v != null).sort((a, b) => a - b); return s.length ? s[s.length >> 1] : null; };
+const fps = (s) => (s?.mean ? 1000 / s.mean : null);
+const pkgVersion = (name) => { try { return JSON.parse(readFileSync(join(ROOT, 'node_modules', name, 'package.json'), 'utf8')).version; } catch { return 'not installed'; } };
+
+function coldSummary(runs, baseline) {
+  if (!runs?.length) return null;
+  const first = runs[0];
+  const memOf = (r) => r.heapPeak + r.wasm;
+  // The timeline of the median load: when the code was in, when the biggest file was in.
+  const mid = [...runs].sort((a, b) => a.marks.firstFrame - b.marks.firstFrame)[runs.length >> 1];
+  const own = mid.resources.filter((e) => !SCAFFOLD(e.path));
+  const code = own.filter((e) => /\.m?js$/.test(e.path));
+  const sizes = new Map(first.download.files.map((f) => [f.path, f.bytes]));
+  const biggest = [...own].sort((a, b) => (sizes.get(b.path) ?? 0) - (sizes.get(a.path) ?? 0))[0];
+  return {
+    reps: runs.length, faces: runs.filter((r) => r.face).length,
+    coldMs: median(runs.map((r) => r.marks.firstFrame)), readyMs: median(runs.map((r) => r.marks.ready)),
+    timeline: {
+      module: mid.marks.module, codeIn: code.length ? Math.max(...code.map((e) => e.end)) : null,
+      lastDownload: own.length ? Math.max(...own.map((e) => e.end)) : null,
+      biggest: biggest ? { path: biggest.path, start: biggest.start, end: biggest.end, bytes: sizes.get(biggest.path) } : null,
+      ready: mid.marks.ready, firstFrame: mid.marks.firstFrame,
+      onnxEnd: own.find((e) => e.path.endsWith('.onnx'))?.end ?? null,
+    },
+    bytes: first.download.bytes, gzip: first.download.gzip, files: first.download.files,
+    memory: median(runs.map((r) => memOf(r) - memOf(baseline))), wasm: median(runs.map((r) => r.wasm)),
+    heapPeak: median(runs.map((r) => r.heapPeak - baseline.heapPeak)), heapMethod: first.heapMethod,
+  };
+}
+
+/** One line: what happened when, in the median cold load. */
+function timelineText(c) {
+  const t = c.timeline, ms = (v) => `${fmt(v, 0)} ms`;
+  const parts = [`bench module running at ${ms(t.module)}`];
+  if (t.codeIn != null) parts.push(`all its JS in at ${ms(t.codeIn)}`);
+  if (t.biggest) parts.push(`\`${t.biggest.path.split('/').pop()}\` (${MB(t.biggest.bytes)}) fetched ${ms(t.biggest.start)}–${ms(t.biggest.end)}`);
+  if (t.lastDownload != null) parts.push(`last download done at ${ms(t.lastDownload)}`);
+  parts.push(`models ready at ${ms(t.ready)} (${ms(t.ready - t.lastDownload)} after the last download: compile and initialise)`);
+  parts.push(`first frame out at ${ms(t.firstFrame)} (${ms(t.firstFrame - t.ready)} for it)`);
+  return parts.join(', ');
+}
+
+// Where our whole frame goes. process() reports its own stage times (frame.ms: track, then crop +
+// AU + 1€ filter), measured inside the whole-frame pass; without them, the stages timed alone.
+function profile(t) {
+  const whole = t.ours.median;
+  let parts;
+  if (t.inProcess) {
+    parts = [
+      { key: 'track', label: 'SDM track (frame upload, grey pyramid, HOG + 5 regressions, confidence, EPnP)', ms: t.inProcess.track.median },
+      { key: 'au', label: 'crop + AU CNN int8 (onnxruntime-web) + 1€ filter', ms: t.inProcess.au.median },
+    ];
+  } else {
+    parts = [
+      { key: 'track', label: 'SDM track (timed alone)', ms: t.stages.track.median },
+      { key: 'au', label: 'AU CNN int8 (onnxruntime-web, timed alone)', ms: t.stages.au.median },
+      { key: 'crop', label: 'aligned crop (timed alone)', ms: t.stages.crop.median },
+    ];
+  }
+  parts = parts.filter((p) => p.ms != null);
+  const sum = parts.reduce((a, p) => a + p.ms, 0);
+  if (whole != null) parts.push({ key: 'other', label: 'the rest of process() (whole minus its stages)', ms: Math.max(0, whole - sum) });
+  parts.sort((a, b) => b.ms - a.ms);
+  return { parts, whole, inProcess: !!t.inProcess };
+}
+
+// What would make a stage faster: fixed prose, the numbers come from the run.
+const FIX = {
+  track: (ms, share) => `**SDM tracking** (${fmt(ms)} ms, ${share}% of the frame): per tracked frame the core converts the whole RGBA frame to grey and builds a pyramid over all of it (\`pyramid_.build\` in wasm/src/face_tracker.cpp), then each of the 5 stages and the confidence head resample 68 HOG patches. The core is built with \`-msimd128\` but only auto-vectorised. Issue-sized fix: split the time natively first (perf on build/native/native_track), then build the grey pyramid only inside the previous face box plus a margin while tracking, and vectorise the HOG patch resampling and binning with wasm_simd128.h intrinsics; acceptance = track median halved on this bench, NME unchanged (tests/tracker-shared.test.js).`,
+  au: (ms, share) => `**AU stage** (${fmt(ms)} ms, ${share}% of the frame; the int8 CNN in onnxruntime-web, timed alone at the figures in the stage table). Issue-sized fix: run the AU model in a worker on frame n while the tracker works on frame n+1 (the crop is 27 KB to post), so it overlaps tracking instead of adding to it; acceptance = whole frame within 0.5 ms of the track stage here, AU output unchanged.`,
+  crop: (ms, share) => `**Aligned crop** (${fmt(ms)} ms, ${share}% of the frame): fix: sample the 96 px crop straight from the frame (one bilinear pass) if it uses an intermediate.`,
+  other: (ms, share) => `**process() beyond its stages** (${fmt(ms)} ms, ${share}% of the frame): JS glue and the async hop of the AU call. Fix: if it stays above 0.5 ms on a quiet machine, record a Chromium CPU profile of process() (CDP \`Profiler.start\` on this page) and remove what it shows.`,
+};
+
+function analysis(rows, cold, chromium) {
+  const out = ['## Analysis (generated from the numbers above)', ''];
+  if (!chromium) return [...out, 'No Chromium: no comparison.', ''];
+  const runs = [];
+  for (const r of rows) for (const th of [1, 2]) { const t = r.timing[th]; if (t) runs.push({ name: r.name, threads: th, ratio: t.mediapipe?.median ? t.ours.median / t.mediapipe.median : null, paired: t.pairedRatio, t }); }
+  const compared = runs.every((x) => x.ratio != null);
+  const range = (xs) => {
+    if (!xs.length) return 'n/a';
+    const lo = fmtRatio(Math.min(...xs)), hi = fmtRatio(Math.max(...xs));
+    return lo === hi ? lo : `${lo}–${hi}`;
+  };
+  const miss = compared ? runs.filter((x) => x.ratio > GOAL_FRAME && x.paired > GOAL_FRAME) : [];
+  const unsure = compared ? runs.filter((x) => (x.ratio > GOAL_FRAME) !== (x.paired > GOAL_FRAME)) : [];
+  if (!compared) out.push(`MediaPipe ${NA_MP}: no comparison, no goal verdict; our own profile follows.`);
+  else out.push(`**Whole frame** (goal: ours ≤ ${GOAL_FRAME}× MediaPipe): ours/MediaPipe is ${range(runs.filter((x) => x.threads === 1).map((x) => x.ratio))} with 1 thread and ${range(runs.filter((x) => x.threads === 2).map((x) => x.ratio))} with 2 threads over ${rows.length} clip(s) ` +
+    `(paired per block: ${range(runs.map((x) => x.paired))}); ` +
+    `of ${runs.length} runs (clip × thread count) the goal is met in ${runs.length - miss.length - unsure.length}, missed in ${miss.length}${miss.length ? ` (${miss.map((x) => `${x.name} ${x.threads} thr ${fmtRatio(x.ratio)}, paired ${fmtRatio(x.paired)}`).join('; ')})` : ''}, undecided in ${unsure.length}.` +
+    (unsure.length ? ` Undecided (the ratio of medians and the paired ratio disagree, i.e. machine load): ${unsure.map((x) => `${x.name} ${x.threads} thr ${fmtRatio(x.ratio)} / paired ${fmtRatio(x.paired)}`).join('; ')}.` : ''));
+  out.push('');
+  const two = runs.filter((x) => x.threads === 2), one = runs.filter((x) => x.threads === 1);
+  if (two.length && one.length) {
+    const avg = (xs, f) => mean(xs.map(f).filter((v) => v != null));
+    const dAu = avg(two, (x) => x.t.stages.au.median) - avg(one, (x) => x.t.stages.au.median);
+    const dWhole = avg(two, (x) => x.t.ours.median) - avg(one, (x) => x.t.ours.median);
+    const dTrack = avg(two, (x) => x.t.inProcess?.track.median) - avg(one, (x) => x.t.inProcess?.track.median);
+    const sg = (v) => (v == null || Number.isNaN(v) ? 'n/a' : `${v <= 0 ? '−' : '+'}${fmt(Math.abs(v), 2)}`);
+    const def = cold.defaultWorkers;
+    out.push(`**Threads** (mean over the clips, 2 threads minus 1): the AU stage timed alone ${sg(dAu)} ms; the whole frame ${sg(dWhole)} ms; the tracker inside process(), which is single-threaded, ${sg(dTrack)} ms. ` +
+      (dWhole > 0.5 && dWhole > 0.1 * avg(one, (x) => x.t.ours.median)
+        ? `On this machine (${chromium.timing[0]?.[2]?.hardwareConcurrency ?? '?'} logical cores, shared with other work) the second onnxruntime-web thread costs more than it saves: the frame gets slower, the single-threaded tracker included (likely its worker competing with the main thread for the cores). ` +
+          (def != null ? `The pipeline's default started ${def} worker(s) here (${def ? `${def + 1} threads` : '1 thread'}). ` : '') +
+          (def ? 'Fix (issue-sized, web/src/auRegressor.js): default to 1 thread unless `navigator.hardwareConcurrency` ≥ 4, and keep this bench as the acceptance (whole frame 2 thr ≤ 1 thr on a 4-core machine before allowing threads there).' : 'The default already uses 1 thread here.')
+        : 'The second thread neither helps nor hurts much here.'));
+    out.push('');
+  }
+  // Misses that only the second thread causes: the same clip meets the goal with 1 thread.
+  const oneOf = (x) => runs.find((y) => y.name === x.name && y.threads === 1);
+  const threadMiss = miss.length > 0 && miss.every((x) => x.threads === 2 && oneOf(x)?.ratio <= GOAL_FRAME);
+  if (threadMiss) {
+    const avg = (xs, f) => mean(xs.map(f).filter((v) => v != null));
+    const ones = miss.map(oneOf);
+    const pair = (f) => `${fmt(avg(miss, f), 2)} vs ${fmt(avg(ones, f), 2)} ms`;
+    const dT = avg(miss, (x) => x.t.inProcess?.track.median) - avg(ones, (x) => x.t.inProcess?.track.median);
+    const dA = avg(miss, (x) => x.t.inProcess?.au.median) - avg(ones, (x) => x.t.inProcess?.au.median);
+    out.push(`The ${miss.length === 1 ? 'miss is a 2-thread run of a clip' : `${miss.length} misses are 2-thread runs of clips`} whose 1-thread run meets the goal (${ones.map((x) => `${x.name} ${fmtRatio(x.ratio)}`).join('; ')}). On ${miss.length === 1 ? 'that clip' : 'those clips'}, 2 threads vs 1: whole frame ${pair((x) => x.t.ours.median)}, the tracker inside process() ${pair((x) => x.t.inProcess?.track.median)}, crop + AU + 1€ filter ${pair((x) => x.t.inProcess?.au.median)}. ` +
+      `${dT > 0 && dA > 0 ? `Both stages slow down, ${dT >= dA ? 'the single-threaded tracker' : 'the AU stage'} the most` : dT > dA ? 'The slowdown is in the tracker, which does not use onnxruntime-web\'s threads at all' : 'The slowdown is in the AU stage'}, so the second thread, not a stage's own cost, is what misses: the fix is the thread default (**Threads** above)${one.every((x) => x.ratio <= GOAL_FRAME) ? '; with 1 thread the goal is met on every clip here' : ''}. The profile below is of the 1-thread runs, for the next gain.`);
+    out.push('');
+  }
+  // Profile: the dominant stage over the misses (or over all runs; the 1-thread runs when threads cause the misses).
+  const focus = threadMiss ? one : miss.length ? miss : runs;
+  const totals = new Map();
+  for (const x of focus) for (const p of profile(x.t).parts) totals.set(p.key, { label: p.label, ms: (totals.get(p.key)?.ms ?? 0) + p.ms / focus.length });
+  const wholeMean = mean(focus.map((x) => x.t.ours.median));
+  const ranked = [...totals.entries()].sort((a, b) => b[1].ms - a[1].ms);
+  if (ranked.length) {
+    const [key, top] = ranked[0];
+    const share = Math.round((100 * top.ms) / wholeMean);
+    const how = focus.every((x) => x.t.inProcess) ? 'the stage times process() itself reports (frame.ms) in the whole-frame pass' : 'stages timed alone on the same page';
+    out.push(`Profile (${threadMiss ? 'the 1-thread runs' : miss.length ? 'the runs that miss the goal' : 'all runs'}; mean of the per-run medians; ${how}): whole frame ${fmt(wholeMean)} ms; ${ranked.map(([, p]) => `${p.label} ${fmt(p.ms, 2)} ms`).join(', ')}. ` +
+      `The largest stage is ${top.label}, ${share}% of the frame.`);
+    out.push('');
+    const mpMean = compared ? mean(focus.map((x) => x.t.mediapipe.median)) : null;
+    if (!compared) out.push('What would make it faster:');
+    else out.push(miss.length && !threadMiss
+      ? `To meet the goal the frame must drop to ${fmt(GOAL_FRAME * mpMean)} ms (${GOAL_FRAME}× MediaPipe's ${fmt(mpMean)} ms), ${fmt(wholeMean - GOAL_FRAME * mpMean)} ms less. What would fix it:`
+      : `${threadMiss ? 'With 1 thread, the' : 'The'} goal holds with ${fmt(GOAL_FRAME * mpMean - wholeMean)} ms to spare (${GOAL_FRAME}× MediaPipe's ${fmt(mpMean)} ms = ${fmt(GOAL_FRAME * mpMean)} ms). The next gain, if one is wanted:`);
+    out.push('');
+    out.push(`- ${FIX[key](top.ms, share)}`);
+    if (ranked[1] && ranked[1][1].ms > 0.2 * wholeMean) out.push(`- ${FIX[ranked[1][0]](ranked[1][1].ms, Math.round((100 * ranked[1][1].ms) / wholeMean))}`);
+    out.push('');
+  }
+  // Detection: not in the median, but the first frame and every re-acquisition pay it.
+  const det = mean(rows.map((r) => r.timing[1]?.stages.detect.median).filter((v) => v != null));
+  const mpMed = mean(rows.map((r) => r.timing[1]?.mediapipe?.median).filter((v) => v != null));
+  if (det != null && mpMed != null) {
+    out.push(`Detection + fit (the first frame and each re-acquisition; not in the medians): ${fmt(det)} ms, ${fmtRatio(det / mpMed)} MediaPipe's median frame. ` +
+      (det > GOAL_FRAME * mpMed ? `Such a frame alone misses the per-frame goal. Fix (issue-sized): lower \`detectorMaxInputSide\` from 320 px for faces that fill the frame, or run the detector in a worker and keep showing the last pose while it runs; acceptance = detect+fit ≤ ${fmt(GOAL_FRAME * mpMed)} ms here with the shared-data detection rate unchanged.` : 'Within the per-frame goal even then.'));
+    out.push('');
+  }
+  // Cold start.
+  const c = cold.ours1, m = cold.mediapipe;
+  if (c && m) {
+    const r1 = c.coldMs / m.coldMs;
+    const big = [...c.files].sort((a, b) => b.bytes - a.bytes)[0];
+    out.push(`**Cold start** (goal: ours ≤ MediaPipe's): ${fmt(c.coldMs, 0)} ms vs ${fmt(m.coldMs, 0)} ms, ${fmtRatio(r1)}: ${r1 <= GOAL_COLD ? 'met' : 'missed'}` +
+      (cold.ours2 ? ` (2 threads: ${fmt(cold.ours2.coldMs, 0)} ms, ${fmtRatio(cold.ours2.coldMs / m.coldMs)})` : '') + '. ' +
+      `Ours downloads ${MB(c.bytes)} (${MB(c.gzip)} gzipped) against MediaPipe's ${MB(m.bytes)} (${MB(m.gzip)}); the largest file is \`${big.path}\` (${MB(big.bytes)}, ${Math.round((100 * big.bytes) / c.bytes)}% of ours).`);
+    out.push('');
+    const t = c.timeline, mt = m.timeline;
+    const ortBig = t.biggest && /ort-wasm/.test(t.biggest.path);
+    if (r1 > GOAL_COLD || ortBig) {
+      out.push(`Where ours spends it (median load): ${t.biggest ? `the biggest file starts downloading at ${fmt(t.biggest.start, 0)} ms (MediaPipe's at ${fmt(mt.biggest?.start, 0)} ms)` : ''}; models ready ${fmt(t.ready - t.lastDownload, 0)} ms after the last download (MediaPipe ${fmt(mt.ready - mt.lastDownload, 0)} ms); first frame ${fmt(t.firstFrame - t.ready, 0)} ms (MediaPipe ${fmt(mt.firstFrame - mt.ready, 0)} ms). ${r1 > GOAL_COLD ? 'What would fix it:' : 'What would make it faster still:'}`);
+      out.push('');
+      if (ortBig) {
+        const late = t.onnxEnd != null && t.biggest.start >= t.onnxEnd;
+        out.push(`- **onnxruntime-web's WASM** (${MB(t.biggest.bytes)} for a ${MB(c.files.find((f) => f.path.endsWith('.onnx'))?.bytes)} model) ` +
+          (late ? `starts downloading only at ${fmt(t.biggest.start, 0)} ms, after the AU model's bytes (in at ${fmt(t.onnxEnd, 0)} ms), when the first InferenceSession is created: fetch it in parallel with the model in \`createAuRegressor\` (hand the bytes over as \`ort.env.wasm.wasmBinary\`) and add \`<link rel="preload">\` hints for it and the models to the app's page. ` : `is the largest download and compile. `) +
+          `Larger, still issue-sized: run the 24-AU CNN (int8, a few convolutions) in our own C++ core, which already makes the crop, and drop onnxruntime-web from the page: ${MB(t.biggest.bytes)} less to download and compile.`);
+      }
+      out.push('');
+    }
+  }
+  return out;
+}
+
+const signed = (v) => (v == null ? 'n/a' : `${v < 0 ? '−' : '+'}${Math.abs(v).toFixed(1)}`);
+function agreeCells(a) {
+  return `${fmt(a.mae, 3)} / ${fmt(a.maeRaw, 3)} | ${fmt(a.r, 2)} / ${fmt(a.rRaw, 2)} (${a.activeAus}) | ${fmt(a.yaw, 1)} (${signed(a.yawBias)}) | ${fmt(a.pitch, 1)} (${signed(a.pitchBias)}) | ${fmt(a.roll, 1)} (${signed(a.rollBias)})`;
+}
+
+function report({ rows, chromium, cold, startedAt, seconds, load0, load1 }) {
+  const mp = (v) => (HAVE_MP ? v : NA_MP);
+  const L = [];
+  L.push('# Benchmarks', '');
+  L.push(`Generated by \`npm run bench\` (tests/bench/bench.js) on ${startedAt.toISOString().slice(0, 10)}, in ${Math.round(seconds)} s. Do not edit by hand: rerun the command.`, '');
+  L.push('## Setup', '', '| | |', '|---|---|');
+  L.push(`| machine | ${cpus()[0]?.model ?? 'cpu'}, ${cpus().length} cores, ${Math.round(totalmem() / 2 ** 30)} GiB, Linux ${release()}; load average ${load0.map((v) => v.toFixed(2)).join(' ')} at start, ${load1.map((v) => v.toFixed(2)).join(' ')} at the end (the cores are shared: every number is a median) |`);
+  L.push(`| browser | ${chromium ? `headless Chromium ${chromium.version} (playwright-core ${pkgVersion('playwright-core')}), flags \`${[...CHROMIUM_ARGS, ...MEMORY_ARGS].join(' ')}\`; pages cross-origin isolated (COOP/COEP) so onnxruntime-web can use threads` : 'n/a (no Chromium)'} |`);
+  L.push(`| Node | ${process.version} |`);
+  L.push(`| packages | onnxruntime-web ${pkgVersion('onnxruntime-web')}, @mediapipe/tasks-vision ${pkgVersion('@mediapipe/tasks-vision')}, three ${pkgVersion('three')} |`);
+  L.push(`| MediaPipe | ${HAVE_MP ? 'Face Landmarker, `../shared/data/teacher/face_landmarker.task`, `delegate: \'CPU\'`, `runningMode: \'VIDEO\'`, `numFaces: 1`, blendshapes and transformation matrix on, `detectForVideo(ImageData, t)`; its WASM (`node_modules/@mediapipe/tasks-vision/wasm`) is single-threaded only' : NA_MP} |`);
+  L.push(`| frames | ${rows.map((r) => `${r.name} (${r.frames} frames, ${fmt(r.fps, 2)} fps)`).join('; ')}: ${rows[0]?.synthetic ? 'made once from a face-api demo photo (pan, zoom, roll)' : 'decoded once with ffmpeg'}, ${W}×${H} RGBA (clips letterboxed), served raw; both pipelines get the same \`ImageData\` |`);
+  L.push('| command | `npm run bench` (smoke run: `npm run bench -- --quick`, writes nothing) |', '');
+  if (chromium && HAVE_MP) {
+    const ratios = (th) => rows.map((r) => r.timing[th].ours.median / r.timing[th].mediapipe.median);
+    const span = (xs) => { const lo = fmtRatio(Math.min(...xs)), hi = fmtRatio(Math.max(...xs)); return lo === hi ? lo : `${lo}–${hi}`; };
+    const ok = (xs, goal) => (Math.max(...xs) <= goal ? 'goal met' : Math.min(...xs) > goal ? 'goal missed' : 'goal missed on some');
+    const pooled = agreement(rows.flatMap((r) => r.pairs));
+    L.push('## Summary', '');
+    L.push(`- Whole frame, ours/MediaPipe (goal ≤ ${GOAL_FRAME}×): ${span(ratios(1))} with 1 thread, ${span(ratios(2))} with 2 threads over ${rows.length} clip(s): ${ok([...ratios(1), ...ratios(2)], GOAL_FRAME)}.`);
+    if (cold.ours1 && cold.mediapipe) L.push(`- Cold start, ours/MediaPipe (goal ≤ ${GOAL_COLD}×): ${fmtRatio(cold.ours1.coldMs / cold.mediapipe.coldMs)} with 1 thread (${fmt(cold.ours1.coldMs, 0)} vs ${fmt(cold.mediapipe.coldMs, 0)} ms), ${fmtRatio(cold.ours2.coldMs / cold.mediapipe.coldMs)} with 2 threads; download ${MB(cold.ours1.bytes)} vs ${MB(cold.mediapipe.bytes)}.`);
+    if (pooled) L.push(`- Agreement with MediaPipe over ${pooled.frames} frames: AU MAE ${fmt(pooled.mae, 3)}, mean r ${fmt(pooled.r, 2)} over the ${pooled.activeAus} AUs that move; head yaw / pitch / roll MAE ${fmt(pooled.yaw, 1)}° / ${fmt(pooled.pitch, 1)}° / ${fmt(pooled.roll, 1)}°.`);
+    L.push('- Where the time goes, and what would fix what misses: [Analysis](#analysis-generated-from-the-numbers-above).', '');
+  }
+
+  if (chromium) {
+    L.push('## Whole frame: ours vs MediaPipe, same browser, same frames', '');
+    L.push(`Ours = \`await aumotion.process(imageData, w, h, t)\` (detector when needed, SDM track, EPnP, crop, AU int8, 1€ filter); MediaPipe = \`detectForVideo(imageData, t)\`. Timed in alternating blocks of ${BLOCK} frames (ours ${BLOCK}, MediaPipe the same ${BLOCK}, ...) after a ${QUICK ? 4 : 20}-frame warm-up, ${PASSES} pass(es) over the clip; median and p90 over all timed frames; fps = 1000 / mean frame time. Goal: ratio ≤ ${GOAL_FRAME}×.`, '');
+    L.push('| clip | frames | ours 1 thr median / p90 ms | fps | ours 2 thr median / p90 ms | fps | MediaPipe median / p90 ms | fps | ours/MediaPipe 1 thr | 2 thr |');
+    L.push('|---|---|---|---|---|---|---|---|---|---|');
+    for (const r of rows) {
+      const a = r.timing[1], b = r.timing[2];
+      const m = a.mediapipe, m2 = b.mediapipe;
+      L.push(`| ${r.name} | ${a.n} | ${fmt(a.ours.median)} / ${fmt(a.ours.p90)} | ${fmt(fps(a.ours), 0)} | ${fmt(b.ours.median)} / ${fmt(b.ours.p90)} | ${fmt(fps(b.ours), 0)} | ` +
+        `${m ? `${fmt(m.median)} / ${fmt(m.p90)}` : NA_MP} | ${m ? fmt(fps(m), 0) : ''} | ${m ? `${fmtRatio(a.ours.median / m.median)} (${fmtRatio(a.pairedRatio)})` : mp('n/a')} | ${m2 ? `${fmtRatio(b.ours.median / m2.median)} (${fmtRatio(b.pairedRatio)})` : mp('n/a')} |`);
+    }
+    L.push('', 'Ratio = ours median / MediaPipe median of the same page (each thread count has its own page, which times both); in brackets the paired ratio, the median over blocks of (our block median / the next MediaPipe block median), which cancels slow changes in machine load. MediaPipe ships no multi-threaded WASM, so its two columns are the same pipeline timed twice.', '');
+    const workers = (th) => [...new Set(rows.map((r) => r.timing[th].workers))].join('/');
+    L.push(`Web workers started by the pages (onnxruntime-web's thread pool): ${workers(1)} with 1 thread, ${workers(2)} with 2 threads; \`navigator.hardwareConcurrency\` = ${rows[0].timing[1].hardwareConcurrency}.`, '');
+
+    L.push('## Cold start, download, memory', '');
+    L.push(`A fresh browser context (empty caches) per load; cold start = navigation start to the first frame's result (the first frame is fetched in parallel, as a camera would start); median of ${COLD_REPS} loads each. ` +
+      'Bytes = what the pipeline fetched (the bench page, its module and the frames excluded), as served (uncompressed) and gzip -6 of the same files. ' +
+      `Memory = peak over the first frame and ${COLD_FRAMES} more, minus an empty bench page holding the same frames: the JS heap's peak (\`performance.memory.usedJSHeapSize\`, unrounded, sampled after every frame, main thread) + the WebAssembly memories the page created (recorded by a hook on \`WebAssembly.Memory\`/\`instantiate\`; they never shrink, so their size is their peak). GPU memory (MediaPipe uploads each frame to a WebGL texture) and compiled code are not included.`, '');
+    L.push('| pipeline | cold start ms | ready ms (models loaded) | ours/MediaPipe | downloaded | gzip | files | peak memory | WASM | JS heap | face on 1st frame |');
+    L.push('|---|---|---|---|---|---|---|---|---|---|---|');
+    const coldRow = (label, c) => {
+      if (!c) return `| ${label} | ${NA_MP} | | | | | | | | | |`;
+      const ratio = cold.mediapipe ? fmtRatio(c.coldMs / cold.mediapipe.coldMs) : NA_MP;
+      return `| ${label} | ${fmt(c.coldMs, 0)} | ${fmt(c.readyMs, 0)} | ${label.startsWith('MediaPipe') ? '' : ratio} | ${MB(c.bytes)} | ${MB(c.gzip)} | ${c.files.length} | ${MB(c.memory)} | ${MB(c.wasm)} | ${MB(c.heapPeak)} | ${c.faces}/${c.reps} |`;
+    };
+    L.push(coldRow('ours, 1 thread', cold.ours1), coldRow('ours, 2 threads', cold.ours2), coldRow('MediaPipe Face Landmarker', cold.mediapipe), '');
+    for (const [label, c] of [['Ours (1 thread)', cold.ours1], ['MediaPipe', cold.mediapipe]]) if (c) L.push(`${label}, the median load: ${timelineText(c)}.`, '');
+    if (chromium.outside.length) L.push(`Requests to other hosts, aborted by the bench (nothing leaves the machine): ${chromium.outside.map((o) => `\`${o.request}\` (from: ${o.pages.join(', ')})`).join('; ')}. ${chromium.outside.some((o) => o.pages.includes('ours')) ? '' : 'Our cold pages made none.'}`, '');
+    for (const [label, c] of [['ours', cold.ours1], ['MediaPipe', cold.mediapipe]]) {
+      if (c) L.push(`${label} downloads: ${[...c.files].sort((a, b) => b.bytes - a.bytes).map((f) => `\`${f.path}\` ${MB(f.bytes)}`).join(', ')}.`, '');
+    }
+
+    L.push('## Ours stage by stage (Chromium)', '');
+    L.push('Medians (p90) in ms over the clip\'s frames: each stage timed on its own in a second pass; "inside" = the stage times process() reports itself (`frame.ms`) during the whole-frame pass. "track" = a frame tracked from the previous one, EPnP included; "detect+fit" = a frame after `reset()` (face detector on the frame scaled to 320 px, then the fit); EPnP alone in batches of 100 calls; AU = int8 model (the shipped default).', '');
+    L.push('| clip | detect+fit | track | EPnP alone | crop | AU 1 thr | AU 2 thr | rig update | sum track+crop+AU (1 thr) | whole frame 1 thr (inside: track / crop+AU+1€) | whole frame 2 thr (inside) |');
+    L.push('|---|---|---|---|---|---|---|---|---|---|---|');
+    for (const r of rows) {
+      const s = r.timing[1].stages, s2 = r.timing[2].stages;
+      const rig = s.rig == null ? 'n/a (no avatarRig.js)' : s.rig.error ? `n/a (${s.rig.error})` : `${fmt(s.rig.median)} (${fmt(s.rig.p90)})`;
+      const sum = (s.track.median ?? 0) + (s.crop.median ?? 0) + (s.au.median ?? 0);
+      const c = (x) => `${fmt(x.median)} (${fmt(x.p90)})`;
+      const inside = (t) => (t.inProcess ? ` (${fmt(t.inProcess.track.median)} / ${fmt(t.inProcess.au.median)})` : '');
+      L.push(`| ${r.name} | ${c(s.detect)} | ${c(s.track)} | ${fmt(s.epnp.median)} | ${c(s.crop)} | ${c(s.au)} | ${c(s2.au)} | ${rig} | ${fmt(sum)} | ${fmt(r.timing[1].ours.median)}${inside(r.timing[1])} | ${fmt(r.timing[2].ours.median)}${inside(r.timing[2])} |`);
+    }
+    L.push('', `Rig update = \`rig.apply(aus, pose)\` (web/src/avatarRig.js, morph targets and head node, no render) on ${chromium.avatar ? chromium.avatar.label : 'no avatar (n/a)'}; it is not part of "whole frame" (MediaPipe has no rig).`, '');
+
+    L.push('## Agreement with MediaPipe (same frames, frames where both found a face)', '');
+    if (!HAVE_MP) L.push(NA_MP, '');
+    else {
+      L.push(`MediaPipe's 52 blendshapes mapped to our 24 AUs as in training (models/au/aus.py: same names, \`mouthUpperUp mouthLowerDown mouthFrown noseSneer\` = mean of Left and Right, clipped to 0..1); its head angles from the facial transformation matrix as in models/au/teacher.py (nearest rotation, R = Ry(yaw)·Rx(−pitch)·Rz(roll)). ` +
+        `"ours" = the pipeline's output (1€-filtered), "raw" = the model's output before the filter. MAE over all 24 AUs; r = Pearson per AU, averaged over the AUs that move in MediaPipe on that clip (sd ≥ ${ACTIVE_SD}).`, '');
+      L.push('| clip | frames | AU MAE ours / raw | mean r ours / raw (AUs) | yaw MAE ° (mean ours − MP) | pitch MAE ° (mean) | roll MAE ° (mean) |');
+      L.push('|---|---|---|---|---|---|---|');
+      for (const r of rows) {
+        const a = r.agreement;
+        L.push(a ? `| ${r.name} | ${a.frames} | ${agreeCells(a)} |` : `| ${r.name} | 0 | n/a | n/a | n/a | n/a | n/a |`);
+      }
+      const pooled = agreement(rows.flatMap((r) => r.pairs));
+      if (pooled) {
+        L.push(`| **all clips** | ${pooled.frames} | ${agreeCells(pooled)} |`, '');
+        for (const [name, mae, b] of [['yaw', pooled.yaw, pooled.yawBias], ['pitch', pooled.pitch, pooled.pitchBias], ['roll', pooled.roll, pooled.rollBias]]) {
+          if (mae > 2 && Math.abs(b) > 0.7 * mae) L.push(`${name[0].toUpperCase()}${name.slice(1)}: most of the ${fmt(mae, 1)}° MAE is a constant offset (mean ours − MediaPipe ${signed(b)}°): the two "frontal" poses differ (ours: the mean 300-W pose; see models/MODEL_CARD_sdm68.md and models/au/DATASET.md).`, '');
+        }
+        L.push('Per AU, all clips pooled:', '');
+        L.push('| AU | MediaPipe mean (sd) | ours mean | MAE ours / raw | r ours / raw | moves in MediaPipe (sd ≥ ' + ACTIVE_SD + ') |', '|---|---|---|---|---|---|');
+        AU_NAMES.forEach((n, k) => {
+          const a = pooled.perAu[k];
+          L.push(`| ${n} | ${fmt(a.mpMean, 3)} (${fmt(a.mpSd, 3)}) | ${fmt(a.oursMean, 3)} | ${fmt(a.mae, 3)} / ${fmt(a.maeRaw, 3)} | ${fmt(a.r, 2)} / ${fmt(a.rRaw, 2)} | ${a.mpSd >= ACTIVE_SD ? 'yes' : 'no'} |`);
+        });
+        L.push('');
+      }
+    }
+  }
+
+  L.push('## Node (WASM) and native, per frame', '');
+  L.push('| clip | WASM track median / p90 ms | WASM detect+fit median ms | native process mean ms | WASM EPnP median ms | native EPnP ms | crop ms | AU int8 median / p90 ms | AU float32 median / p90 ms |');
+  L.push('|---|---|---|---|---|---|---|---|---|');
+  for (const r of rows) {
+    const w = r.wasm;
+    L.push(`| ${r.name} | ${fmt(w.track.median)} / ${fmt(w.track.p90)} | ${fmt(w.detectAndFit.median)} | ${fmt(r.native?.processMean)} | ${fmt(w.epnp.median)} | ${fmt(r.native?.epnpMs)} | ${fmt(w.crop.median)} | ${fmt(w.au.median)} / ${fmt(w.au.p90)} | ${fmt(w.auFloat.median)} / ${fmt(w.auFloat.p90)} |`);
+  }
+  L.push('', 'Node: onnxruntime-web wasm backend, 1 thread. Native "process" averages all frames, including the first detection.', '');
+  L.push(...analysis(rows, cold, chromium));
+  return L.join('\n');
+}
+
+// ---------------------------------------------------------------------------------------------
+
+/** The smoke run's checks (and the full run's): every pipeline ran and found the face. */
+function sanityCheck(chromium) {
+  const problems = [];
+  for (const [k, runs] of Object.entries(chromium.coldRuns)) for (const r of runs) if (!r.face) problems.push(`cold page ${k}: no face on the first frame`);
+  chromium.timing.forEach((perThreads, k) => {
+    for (const [th, t] of Object.entries(perThreads)) {
+      if (!(t.ours.median > 0)) problems.push(`set ${k} ${th} thr: no whole-frame timing`);
+      if (!t.oursOut.some((o) => o.face)) problems.push(`set ${k} ${th} thr: ours found no face`);
+      if (!t.crossOriginIsolated) problems.push('the bench page is not cross-origin isolated');
+      if (HAVE_MP && !t.mpOut?.some((o) => o.face)) problems.push(`set ${k} ${th} thr: MediaPipe found no face`);
+    }
+  });
+  if (chromium.errors.length) problems.push(`page errors: ${chromium.errors.join(' | ')}`);
+  if (problems.length) throw new Error(`bench: ${problems.join('; ')}`);
+}
+
+// How a page gets every frame of a video file: WebCodecs through mediabunny (what the page uses) vs a
+// playing <video> with requestVideoFrameCallback, both running the whole pipeline on each frame they get.
+async function benchVideoAccess(clips) {
+  if (!HAVE_CHROMIUM || !HAVE_SHARED || QUICK) return null;
+  const html = readFileSync(join(ROOT, 'tests', 'browser', 'video-decode-bench.html'), 'utf8').replace('__IMPORT_MAP__', JSON.stringify(IMPORT_MAP));
+  const routes = { '/bench/video-decode.html': { body: Buffer.from(html), type: 'text/html' } };
+  clips.forEach((c, k) => { routes[`/bench/clip${k}.mp4`] = readFileSync(join(SHARED, 'videos', c)); });
+  const server = await serveRepo(routes);
+  const browser = await launchChromium(['--autoplay-policy=no-user-gesture-required']);
+  try {
+    const page = await browser.newPage();
+    await page.goto(server.url('/bench/video-decode.html'));
+    await page.waitForFunction(() => window.benchReady === true);
+    const out = [];
+    for (let k = 0; k < clips.length; k++) out.push({ clip: clips[k], runs: await page.evaluate((u) => window.benchDecode(u), `/bench/clip${k}.mp4`) });
+    return out;
+  } finally {
+    await browser.close();
+    server.close();
+  }
+}
+
+function videoAccessSection(access) {
+  if (!access) return [];
+  const L = ['## Video files in the page: WebCodecs vs requestVideoFrameCallback', ''];
+  L.push('The whole pipeline on the page\'s thread, on every frame each way delivers (tests/browser/video-decode-bench.html). "webcodecs" = mediabunny demux + `VideoDecoder` (what the page uses, in its worker); "rvfc ×r" = a playing `<video>` at playbackRate r with `requestVideoFrameCallback`: frames that arrive while the pipeline is busy are lost.', '');
+  L.push('| clip | way | frames processed / in the clip | kept | wall s | processed frames/s |', '|---|---|---|---|---|---|');
+  for (const { clip, runs } of access) {
+    for (const r of runs) L.push(`| ${clip} | ${r.way}${r.rate ? ` ×${r.rate}` : ''} | ${r.processed} / ${r.total} | ${fmt((100 * r.processed) / r.total, 0)} % | ${fmt(r.seconds, 2)} | ${fmt(r.fps, 0)} |`);
+  }
+  L.push('', 'WebCodecs keeps every frame and is not tied to playback speed; `requestVideoFrameCallback` is bound to real time at ×1 and drops frames whenever processing or playback outruns the other, so the page decodes with WebCodecs.', '');
+  return L;
+}
 
 async function main() {
-  const quick = process.argv.includes('--quick'); // smoke run: few synthetic frames, no report
-  const sets = quick ? [{ name: 'synthetic', frames: syntheticFrames(12) }] : HAVE_SHARED && HAVE_FFMPEG
-    ? CLIPS.map((c) => ({ name: c, frames: decodeScaled(c, 150) }))
-    : [{ name: 'synthetic (sample6.jpg, pan/zoom/roll)', frames: syntheticFrames(120) }];
+  const startedAt = new Date(), load0 = loadavg(), t0 = performance.now();
+  const real = !QUICK && HAVE_SHARED && HAVE_FFMPEG;
+  const sets = real
+    ? CLIPS.map((c) => ({ name: c, frames: decodeScaled(c, MAX_FRAMES), fps: clipFps(c) }))
+    : [{ name: QUICK ? 'synthetic' : 'synthetic (sample6.jpg, pan/zoom/roll)', frames: syntheticFrames(QUICK ? 12 : 120), fps: 30 }];
   const rows = [];
   for (const set of sets) {
     const wasm = await benchWasm(set.frames);
     const native = benchNative(set.frames);
-    const browser = await benchChromium(set.frames);
-    rows.push({ name: set.name, frames: set.frames.length, wasm, native, browser });
-    console.log(set.name, JSON.stringify({ wasm, native, browser }));
+    rows.push({ name: set.name, frames: set.frames.length, fps: set.fps, synthetic: !real, wasm, native });
+    console.log(`node ${set.name}: track ${fmt(wasm.track.median)} ms, AU ${fmt(wasm.au.median)} ms; native ${fmt(native?.processMean)} ms`);
   }
-  const lines = [
-    '# Benchmarks',
-    '',
-    `Generated by \`npm run bench\` (tests/bench/bench.js) on ${new Date().toISOString().slice(0, 10)}.`,
-    `Machine: ${cpus().length} x ${cpus()[0]?.model ?? 'cpu'}; Node ${process.version}; frames 640x480 (letterboxed clips).`,
-    '',
-    '## Face tracker (SDM 5 stages + confidence + EPnP), per frame',
-    '',
-    '| clip | frames | WASM track median / p90 ms | WASM detect+fit median ms | native process mean ms | WASM EPnP median ms | native EPnP ms |',
-    '|---|---|---|---|---|---|---|',
-    ...rows.map((r) => `| ${r.name} | ${r.frames} | ${fmt(r.wasm.track.median)} / ${fmt(r.wasm.track.p90)} | ${fmt(r.wasm.detectAndFit.median)} | ${fmt(r.native?.processMean)} | ${fmt(r.wasm.epnp.median)} | ${fmt(r.native?.epnpMs)} |`),
-    '',
-    '## AU regressor (aligned 96 px crop in WASM, CNN in onnxruntime-web wasm, 1 thread, Node)',
-    '',
-    '| clip | crop median ms | AU int8 (shipped default) median / p90 ms | AU float32 median / p90 ms |',
-    '|---|---|---|---|',
-    ...rows.map((r) => `| ${r.name} | ${fmt(r.wasm.crop.median)} | ${fmt(r.wasm.au.median)} / ${fmt(r.wasm.au.p90)} | ${fmt(r.wasm.auFloat.median)} / ${fmt(r.wasm.auFloat.p90)} |`),
-    '',
-    '## The same stages in headless Chromium (WASM; onnxruntime-web with 1 and 2 threads, page cross-origin isolated)',
-    '',
-    '| clip | Chromium | track median ms | crop ms | AU int8 median ms (1 thr / 2 thr) | AU float32 median ms (1 thr / 2 thr) | cold load ms (1 thr) |',
-    '|---|---|---|---|---|---|---|',
-    ...rows.filter((r) => r.browser).map((r) => `| ${r.name} | ${r.browser.version} | ${fmt(r.browser[1].track.median)} | ${fmt(r.browser[1].crop.median)} | ${fmt(r.browser[1].au.median)} / ${fmt(r.browser[2].au.median)} | ${fmt(r.browser[1].auFloat.median)} / ${fmt(r.browser[2].auFloat.median)} | ${fmt(r.browser[1].coldLoadMs)} |`),
-    '',
-    '"track" = a frame tracked from the previous one (the steady state); "detect+fit" = the first',
-    'frame or a frame after a loss (face detector on the frame downscaled to 320 px, then the fit).',
-    'Native "process" averages all frames, including the first detection.',
-    '',
-  ];
-  if (quick) return;
-  writeFileSync(join(ROOT, 'docs', 'BENCHMARKS.md'), lines.join('\n'));
-  console.log('wrote docs/BENCHMARKS.md');
+  const chromium = await benchChromium(sets);
+  const cold = {};
+  if (chromium) {
+    sanityCheck(chromium);
+    rows.forEach((r, k) => {
+      r.timing = chromium.timing[k];
+      r.pairs = pairs(r.timing[1]);
+      r.agreement = agreement(r.pairs);
+    });
+    cold.ours1 = coldSummary(chromium.coldRuns.ours1, chromium.baseline);
+    cold.ours2 = coldSummary(chromium.coldRuns.ours2, chromium.baseline);
+    cold.mediapipe = coldSummary(chromium.coldRuns.mediapipe, chromium.baseline);
+    cold.defaultWorkers = chromium.defaultRun.workers;
+    if (chromium.errors.length) console.log('page errors:', chromium.errors.join(' | '));
+    if (chromium.outside.length) console.log('blocked requests to other hosts:', chromium.outside.map((o) => `${o.request} (${o.pages.join(', ')})`).join(' | '));
+    for (const [k, c] of Object.entries(cold)) if (c?.files) console.log(`downloads ${k}: ${c.files.map((f) => `${f.path} ${f.bytes}`).join(', ')}`);
+    for (const [k, c] of Object.entries(cold)) if (c?.files) console.log(`cold ${k}: ${fmt(c.coldMs, 0)} ms, ${MB(c.bytes)}, memory ${MB(c.memory)} (WASM ${MB(c.wasm)}, JS heap peak ${MB(c.heapPeak)})`);
+    if (process.env.BENCH_DEBUG) console.log(JSON.stringify({ baseline: chromium.baseline, cold: chromium.coldRuns }, (k, v) => (k === 'files' || k === 'download' ? undefined : v)));
+    for (const r of rows) if (r.agreement) console.log(`agreement ${r.name}: AU MAE ${fmt(r.agreement.mae, 3)}, r ${fmt(r.agreement.r, 2)}, yaw/pitch/roll MAE ${fmt(r.agreement.yaw, 1)}/${fmt(r.agreement.pitch, 1)}/${fmt(r.agreement.roll, 1)}`);
+  } else {
+    console.log('no Chromium: browser benchmark skipped');
+  }
+  const access = await benchVideoAccess(real ? CLIPS.slice(0, 2) : []);
+  for (const a of access ?? []) console.log(`video access ${a.clip}: ${a.runs.map((r) => `${r.way}${r.rate ? 'x' + r.rate : ''} ${r.processed}/${r.total} ${fmt(r.fps, 0)} fps`).join(', ')}`);
+  const md = report({ rows, chromium, cold, startedAt, seconds: (performance.now() - t0) / 1000, load0, load1: loadavg() }) + '\n' + videoAccessSection(access).join('\n');
+  if (QUICK) {
+    if (process.env.BENCH_DEBUG) console.log(md);
+    console.log(`quick run done in ${((performance.now() - t0) / 1000).toFixed(1)} s (no report written)`);
+    return;
+  }
+  writeFileSync(join(ROOT, 'docs', 'BENCHMARKS.md'), md);
+  console.log(`wrote docs/BENCHMARKS.md (${((performance.now() - t0) / 1000).toFixed(0)} s)`);
 }
 
-main();
+main().catch((err) => {
+  console.error(err);
+  process.exit(1);
+});

@@ -25,8 +25,11 @@ function configureOrt({ threads, wasmPaths }) {
   // by default inside a worker: onnxruntime-web starts its threads from its own script URL, which a
   // bundler (vite) folds into our worker's bundle, and those threads then never start. In a worker
   // the pipeline is already off the page's thread; one ORT thread costs ~0.3 ms a frame (bench).
+  // Nor on fewer than 4 cores: there a second ORT thread competes with the tracker and the page, and
+  // the whole frame gets slower (docs/BENCHMARKS.md, 2 threads on 2 cores).
   const isolated = globalThis.crossOriginIsolated === true || typeof process !== 'undefined';
-  ort.env.wasm.numThreads = threads ?? (isolated && !IN_WORKER ? Math.min(4, globalThis.navigator?.hardwareConcurrency ?? 1) : 1);
+  const cores = globalThis.navigator?.hardwareConcurrency ?? 1;
+  ort.env.wasm.numThreads = threads ?? (isolated && !IN_WORKER && cores >= 4 ? Math.min(4, cores) : 1);
   ort.env.wasm.simd = true;
   if (wasmPaths) ort.env.wasm.wasmPaths = wasmPaths;
 }
