@@ -25,6 +25,7 @@ import { AU_NAMES } from '../../web/src/auNames.js';
 import { ROOT, SHARED, HAVE_SHARED, HAVE_FFMPEG, samplePhoto, warpFrame } from '../helpers/fixtures.js';
 import { HAVE_CHROMIUM, CHROMIUM_ARGS, IMPORT_MAP, serveRepo, launchChromium } from '../helpers/browser.js';
 import { stats, timeStages } from './stages.js';
+import { loadClip, measureThroughput } from '../../web/src/node/throughput.js';
 
 const W = 640, H = 480;
 const CLIPS = [
@@ -49,20 +50,6 @@ const MEMORY_ARGS = ['--enable-precise-memory-info'];
 // ---------------------------------------------------------------------------------------------
 // Frames
 
-function decodeScaled(clip, maxFrames) {
-  const r = spawnSync('ffmpeg', ['-v', 'error', '-i', join(SHARED, 'videos', clip), '-frames:v', String(maxFrames),
-    '-vf', `scale=${W}:${H}:force_original_aspect_ratio=decrease,pad=${W}:${H}:(ow-iw)/2:(oh-ih)/2`, '-f', 'rawvideo', '-pix_fmt', 'rgba', 'pipe:1'], { maxBuffer: 1 << 30 });
-  if (r.status !== 0) throw new Error(`ffmpeg failed on ${clip}`);
-  const frames = [];
-  for (let off = 0; off + W * H * 4 <= r.stdout.length; off += W * H * 4) frames.push(new Uint8Array(r.stdout.subarray(off, off + W * H * 4)));
-  return frames;
-}
-
-function clipFps(clip) {
-  const r = spawnSync('ffprobe', ['-v', 'error', '-select_streams', 'v:0', '-show_entries', 'stream=r_frame_rate', '-of', 'csv=p=0', join(SHARED, 'videos', clip)], { encoding: 'utf8' });
-  const [a, b] = String(r.stdout ?? '').trim().split('/').map(Number);
-  return a > 0 ? a / (b || 1) : 30;
-}
 
 function syntheticFrames(count) {
   const img = samplePhoto(6);
@@ -620,6 +607,8 @@ function report({ rows, chromium, cold, startedAt, seconds, load0, load1 }) {
       L.push(`| ${r.name} | ${c(s.detect)} | ${c(s.track)} | ${fmt(s.epnp.median)} | ${c(s.crop)} | ${c(s.au)} | ${c(s2.au)} | ${rig} | ${fmt(sum)} | ${fmt(r.timing[1].ours.median)}${inside(r.timing[1])} | ${fmt(r.timing[2].ours.median)}${inside(r.timing[2])} |`);
     }
     L.push('', `Rig update = \`rig.apply(aus, pose)\` (web/src/avatarRig.js, morph targets and head node, no render) on ${chromium.avatar ? chromium.avatar.label : 'no avatar (n/a)'}; it is not part of "whole frame" (MediaPipe has no rig).`, '');
+    const loads = chromium.timing.map((t) => t[1]?.stages?.rig?.load?.median).filter((v) => v > 0);
+    if (loads.length) L.push(`Avatar load (parse + bind from downloaded bytes, \`loadAvatar(bytes)\`, median of 5 per page): ${loads.map((v) => fmt(v, 1)).join(', ')} ms (goal ≤ 100 ms); rig update goal ≤ 0.2 ms.`, '');
 
     L.push('## Agreement with MediaPipe (same frames, frames where both found a face)', '');
     if (!HAVE_MP) L.push(NA_MP, '');
@@ -657,6 +646,16 @@ function report({ rows, chromium, cold, startedAt, seconds, load0, load1 }) {
     L.push(`| ${r.name} | ${fmt(w.track.median)} / ${fmt(w.track.p90)} | ${fmt(w.detectAndFit.median)} | ${fmt(r.native?.processMean)} | ${fmt(w.epnp.median)} | ${fmt(r.native?.epnpMs)} | ${fmt(w.crop.median)} | ${fmt(w.au.median)} / ${fmt(w.au.p90)} | ${fmt(w.auFloat.median)} / ${fmt(w.auFloat.p90)} |`);
   }
   L.push('', 'Node: onnxruntime-web wasm backend, 1 thread. Native "process" averages all frames, including the first detection.', '');
+  if (rows.some((r) => r.throughput)) {
+    L.push('## `aumotion track` throughput (Node, one job)', '');
+    L.push('The whole pipeline per frame as one `aumotion track` job runs it (`web/src/node/throughput.js`, also `npx aumotion bench <video>`): 640×480 frames already decoded, 2 timed passes from a reset pipeline. × real time = processed frames/s ÷ the clip\'s frame rate. `--jobs N` runs N such jobs in parallel.', '');
+    L.push('| clip | frames (with a face) | ms/frame mean / p50 / p95 | frames/s | × real time |', '|---|---|---|---|---|');
+    for (const r of rows.filter((x) => x.throughput)) {
+      const t = r.throughput;
+      L.push(`| ${r.name} | ${t.frames} (${t.framesWithFace}) | ${fmt(t.msPerFrame.mean)} / ${fmt(t.msPerFrame.p50)} / ${fmt(t.msPerFrame.p95)} | ${fmt(t.fps, 0)} | ${fmt(t.realtime, 1)}× |`);
+    }
+    L.push('');
+  }
   L.push(...analysis(rows, cold, chromium));
   return L.join('\n');
 }
@@ -717,13 +716,14 @@ async function main() {
   const startedAt = new Date(), load0 = loadavg(), t0 = performance.now();
   const real = !QUICK && HAVE_SHARED && HAVE_FFMPEG;
   const sets = real
-    ? CLIPS.map((c) => ({ name: c, frames: decodeScaled(c, MAX_FRAMES), fps: clipFps(c) }))
+    ? CLIPS.map((c) => loadClip(join(SHARED, 'videos', c), { width: W, height: H, maxFrames: MAX_FRAMES }))
     : [{ name: QUICK ? 'synthetic' : 'synthetic (sample6.jpg, pan/zoom/roll)', frames: syntheticFrames(QUICK ? 12 : 120), fps: 30 }];
   const rows = [];
   for (const set of sets) {
     const wasm = await benchWasm(set.frames);
     const native = benchNative(set.frames);
-    rows.push({ name: set.name, frames: set.frames.length, fps: set.fps, synthetic: !real, wasm, native });
+    const throughput = QUICK ? null : await measureThroughput({ ...set, width: W, height: H }, { passes: 2 });
+    rows.push({ name: set.name, frames: set.frames.length, fps: set.fps, synthetic: !real, wasm, native, throughput });
     console.log(`node ${set.name}: track ${fmt(wasm.track.median)} ms, AU ${fmt(wasm.au.median)} ms; native ${fmt(native?.processMean)} ms`);
   }
   const chromium = await benchChromium(sets);

@@ -194,7 +194,16 @@ window.runTiming = async ({ w, h, count, threads, fps, frames, model, warmup = 2
   if (avatar) {
     try {
       const { loadAvatar } = await import('/web/src/avatarRig.js');
-      const r = await loadAvatar(avatar);
+      // Load = parse + bind from bytes already downloaded (what a page pays after the fetch), median of 5.
+      const bytes = new Uint8Array(await (await fetch(avatar)).arrayBuffer());
+      const loads = [];
+      let r = null;
+      for (let k = 0; k < 5; k++) {
+        r?.dispose();
+        const t0 = performance.now();
+        r = await loadAvatar(bytes);
+        loads.push(performance.now() - t0);
+      }
       const inputs = oursOut.filter((o) => o.aus).map((o) => [Float32Array.from(o.aus), { ok: !!o.quaternion, quaternion: Float32Array.from(o.quaternion ?? [0, 0, 0, 1]) }]);
       if (!inputs.length) inputs.push([new Float32Array(24), null]);
       const times = [];
@@ -203,7 +212,8 @@ window.runTiming = async ({ w, h, count, threads, fps, frames, model, warmup = 2
         for (let k = 0; k < 20; k++) { const [a, p] = inputs[(s * 20 + k) % inputs.length]; r.apply(a, p); }
         times.push((performance.now() - t0) / 20);
       }
-      rig = { ...stats(times), bindings: r.bindings?.length ?? null };
+      rig = { ...stats(times), bindings: r.bindings?.length ?? null, load: stats(loads), bytes: bytes.byteLength };
+      r.dispose();
     } catch (err) {
       rig = { error: String(err?.message ?? err).split('\n')[0] };
     }
