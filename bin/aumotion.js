@@ -130,11 +130,14 @@ async function track(args) {
       if (r.error) {
         failed++;
         bar.note(`aumotion: ${r.error.message}`);
-      } else if (!outs[i]) {
-        process.stdout.write(r.json + '\n');
       } else {
-        writeFileSync(outs[i], r.json);
-        if (r.csv) writeFileSync(outs[i].replace(/(\.json)?$/i, '.csv'), r.csv);
+        if (!outs[i]) process.stdout.write(r.json + '\n');
+        else {
+          writeFileSync(outs[i], r.json);
+          if (r.csv) writeFileSync(outs[i].replace(/(\.json)?$/i, '.csv'), r.csv);
+        }
+        // Written (frames without a face are data too), but said, so an empty result is not a surprise.
+        if (r.frames && !r.framesWithFace) bar.note(`aumotion: ${files[i]}: note: no face was found in ${r.frames === 1 ? 'the image' : `any of its ${r.frames} frames`}`);
       }
     },
   });
@@ -170,16 +173,25 @@ async function exportGlb(args) {
   if (args.inputs.length !== 1) throw new UsageError('export needs one video (or track JSON)');
   if (!args.out) throw new UsageError('export needs -o out.glb');
   // Loaded lazily: gltf-transform and meshoptimizer are only needed here.
-  const { exportAnimationGlb, inspectAvatar, DEFAULT_AVATAR_URL } = await import('../web/src/animationExporter.js');
+  const { exportAnimationGlb, inspectAvatar, DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES } = await import('../web/src/animationExporter.js');
   let avatar;
   try {
+    if (args.avatar) {
+      const size = statSync(args.avatar).size; // before reading: a huge file is refused, not loaded
+      if (size > MAX_AVATAR_BYTES) throw Object.assign(new Error(`the avatar is ${(size / 2 ** 20).toFixed(1)} MB; avatars are limited to ${MAX_AVATAR_BYTES / 2 ** 20} MB`), { code: 'TOO_LARGE' });
+      if (isDir(args.avatar)) throw Object.assign(new Error('the avatar is a folder, not a .glb file'), { code: 'NOT_GLTF' });
+    }
     avatar = args.avatar ? new Uint8Array(readFileSync(args.avatar)) : DEFAULT_AVATAR_URL;
     await inspectAvatar(avatar); // a bad avatar fails before the video is tracked
   } catch (err) {
     const code = err instanceof Error && /^[A-Z_]+$/.test(err.code ?? '') ? `${err.code}: ` : '';
-    throw new Error(`${args.avatar ?? 'the default avatar'}: ${code}${err.message.replace(/^aumotion: /, '')}`);
+    const message = err.code === 'ENOENT' ? 'no such file' : err.message.replace(/^aumotion: /, '');
+    throw new Error(`${args.avatar ?? 'the default avatar'}: ${err.code === 'ENOENT' ? '' : code}${message}`);
   }
   const doc = await trackForExport(args.inputs[0]);
+  if (doc.frames.length && !doc.frames.some((f) => f.face)) {
+    throw new Error(`${args.inputs[0]}: NO_FACE: no face was found in any of its ${doc.frames.length} frames, so there is nothing to animate (nothing written)`);
+  }
   const glb = await exportAnimationGlb({ avatar, frames: doc.frames, fps: doc.source?.fps, mirror: !!args.mirror });
   writeAtomic(args.out, glb);
   process.stderr.write(`${args.out}: ${doc.frames.length} frames (${doc.summary?.framesWithFace ?? '?'} with a face), ${(glb.length / 1e6).toFixed(2)} MB\n`);

@@ -137,7 +137,11 @@ function bindHead(doc, scene, nodes) {
   return { heads, pivot, pivotIsOrigin: inside };
 }
 
-/** Summary of an avatar (for messages and checks): bound meshes and the head node names. */
+/**
+ * Summary of an avatar (for messages and checks): bound meshes and the head node names.
+ * @param {Uint8Array|ArrayBuffer|URL|string} [avatar] default: the package's avatar
+ * @param {{ maxBytes?: number }} [options] the size limit (default MAX_AVATAR_BYTES)
+ */
 export async function inspectAvatar(avatar, { maxBytes } = {}) {
   const { meshes, heads, pivot } = bindAvatar(await readAvatar(await loadBytes(avatar ?? DEFAULT_AVATAR_URL, 'avatar'), { maxBytes }));
   return {
@@ -222,7 +226,7 @@ function addChannel(doc, anim, input, node, path, values, type) {
 }
 
 /**
- * @param {{ avatar?: Uint8Array|ArrayBuffer|URL|string, frames: object[], fps?: number, name?: string, mirror?: boolean }} opts
+ * @param {{ avatar?: Uint8Array|ArrayBuffer|URL|string, frames: object[], fps?: number, name?: string, mirror?: boolean, maxBytes?: number }} opts
  *   `avatar`: .glb bytes or a URL (default: public/avatars/aumotion-head.glb); `frames`: the
  *   `aumotion track` frames (an array or any iterable); `fps`: used for key times when frame times are missing or not increasing;
  *   `mirror`: the avatar as the subject's reflection; `maxBytes`: the avatar size limit (default MAX_AVATAR_BYTES).

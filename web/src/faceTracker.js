@@ -78,6 +78,7 @@ export class FaceTracker {
 
   /** One fit from a given face box [x, y, w, h] (no tracking); prior 'landmarks' or 'detector'. */
   fitBox(pixels, width, height, box, { prior = 'detector' } = {}) {
+    if (!box || typeof box.length !== 'number' || box.length < 4) throw new TypeError('aumotion: fitBox needs a box [x, y, w, h]');
     const channels = this._upload(pixels, width, height);
     const rc = this._core._au_tracker_fit_box(this._h, width, height, channels, box[0], box[1], box[2], box[3], prior === 'detector' ? 1 : 0);
     if (rc < 0) throw new Error(`aumotion: fitBox failed (${rc}): ${this._error()}`);
@@ -195,12 +196,15 @@ function load(core, handle, bytes, fn, tracker) {
   if (rc !== 0) throw new Error(`aumotion: ${tracker._error()}`);
 }
 
-/** Solves head pose from 68 landmarks (pixels, interleaved) against the mean face. */
+/** Solves head pose from 68 landmarks (pixels, interleaved) against the mean face; null when it cannot (e.g. NaN/inf landmarks). */
 export async function solveHeadPose(landmarks, width, height) {
+  if (!landmarks || typeof landmarks.length !== 'number' || landmarks.length < 136) {
+    throw new RangeError(`aumotion: solveHeadPose needs 68 landmarks (136 numbers, x and y interleaved), got ${landmarks?.length ?? landmarks}`);
+  }
   const core = await loadCore();
   const pts = core._malloc(136 * 4), out = core._malloc(11 * 4);
   try {
-    core.HEAPF32.set(landmarks, pts >> 2);
+    core.HEAPF32.set(landmarks.length === 136 ? landmarks : Array.prototype.slice.call(landmarks, 0, 136), pts >> 2); // never past the 136 floats
     if (core._au_solve_pose(pts, width, height, out) !== 0) return null;
     const o = core.HEAPF32.slice(out >> 2, (out >> 2) + 11);
     return { quaternion: o.slice(0, 4), yawPitchRoll: o.slice(4, 7), translation: o.slice(7, 10), reprojectionError: o[10], ok: true };

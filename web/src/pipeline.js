@@ -94,8 +94,14 @@ export class Aumotion {
  * @returns {Promise<Aumotion>}
  */
 export async function createAumotion({ tracker = {}, au = {}, smoothing = {} } = {}) {
-  const [t, r] = await Promise.all([createFaceTracker(tracker), au === false ? null : createAuRegressor(au)]);
-  return new Aumotion(t, r, smoothing === false || au === false ? null : new AuSmoother(smoothing));
+  const [t, r] = await Promise.allSettled([createFaceTracker(tracker), au === false ? null : createAuRegressor(au)]);
+  if (t.status === 'rejected' || r.status === 'rejected') {
+    // Free the half that loaded: a retry after a failed model download must not leak a tracker.
+    if (t.status === 'fulfilled') t.value.dispose();
+    if (r.status === 'fulfilled') await r.value?.dispose();
+    throw t.status === 'rejected' ? t.reason : r.reason;
+  }
+  return new Aumotion(t.value, r.value, smoothing === false || au === false ? null : new AuSmoother(smoothing));
 }
 
 /**

@@ -3,7 +3,7 @@
 // so the result does not depend on the number of jobs or on which worker took the file.
 //
 //   await trackFiles(paths, { jobs: 4, csv: true, onDone: (i, r) => ..., onProgress: (i, done, total) => ... });
-//   // r: { json, csv? } (strings) or { error: { message, code } }
+//   // r: { json, csv? (strings), frames, framesWithFace } or { error: { message, code } }
 import { Worker, isMainThread, parentPort, workerData } from 'node:worker_threads';
 import { createAumotion } from '../pipeline.js';
 import { trackToCsv, trackToJson } from '../trackExport.js';
@@ -14,7 +14,7 @@ const PIPELINE_OPTIONS = { au: { threads: 1 } }; // one core per job
 async function trackOne(pipeline, path, csv, onProgress) {
   try {
     const doc = await trackFile(pipeline, path, { onProgress });
-    return { json: trackToJson(doc), ...(csv ? { csv: trackToCsv(doc) } : {}) };
+    return { json: trackToJson(doc), ...(csv ? { csv: trackToCsv(doc) } : {}), frames: doc.frames.length, framesWithFace: doc.summary.framesWithFace };
   } catch (err) {
     return { error: { message: err.message, code: err.code } };
   }

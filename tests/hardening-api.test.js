@@ -1,0 +1,333 @@
+// Hardening (issue 8), Node: bad inputs through the JS API and the CLI each give a clear, specific
+// error (the CLI: exit 1, one line naming the file and the reason), and leave everything usable:
+// the other inputs of the same call are still written, a good call afterwards works.
+//   API: corrupt/truncated model bytes (SDM, detector, AU model), 1x1 and 4K frames (a real face in
+//        a 3840x2160 frame is found), wrong buffer sizes, NaN/inf boxes and landmarks, empty images,
+//        avatars that are not glTF, have no morph targets, are truncated or over the size limit.
+//   CLI: zero-byte, text named .mp4, truncated MP4 (index missing; data cut), audio only, MPEG-4
+//        Part 2 (ffmpeg decodes it: written), no face (testsrc: written, with a note), a 1x1 image;
+//        `export` with a not-glTF, a no-morph-target, a truncated and an over-size avatar, and a
+//        video without a face.
+// Media files are generated with ffmpeg from a sample photo (no ../shared needed).
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import { spawnSync } from 'node:child_process';
+import { existsSync, mkdtempSync, readFileSync, rmSync, truncateSync, writeFileSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
+import { Document, WebIO } from '@gltf-transform/core';
+import { ROOT, SKIP_FFMPEG, samplePhoto, warpFrame } from './helpers/fixtures.js';
+import { createFaceTracker, solveHeadPose } from '../web/src/faceTracker.js';
+import { createAumotion } from '../web/src/pipeline.js';
+import { createAuRegressor } from '../web/src/auRegressor.js';
+import { AvatarError, DEFAULT_MAX_AVATAR_BYTES, loadAvatar } from '../web/src/avatarRig.js';
+import { MAX_AVATAR_BYTES, exportAnimationGlb } from '../web/src/animationExporter.js';
+import { loadCore } from '../web/src/core.js';
+
+const CLI = join(ROOT, 'bin', 'aumotion.js');
+const run = (...args) => spawnSync(process.execPath, [CLI, ...args], { encoding: 'utf8', maxBuffer: 1 << 26 });
+const text = (s) => new TextEncoder().encode(s);
+const models = (name) => new Uint8Array(readFileSync(join(ROOT, 'models', name)));
+
+// ---- models -------------------------------------------------------------------------------------
+
+test('API: corrupt or truncated model bytes are clear errors (SDM, face detector, AU model); a good pipeline still loads after', async () => {
+  const sdm = models('sdm68.bin'), det = models('face_detector.bin'), au = models('au24.int8.onnx');
+  const flip = (b, at) => Uint8Array.from(b, (v, i) => (i === at ? v ^ 0xff : v));
+  const trackerCases = [
+    ['sdmModel', new Uint8Array(0), /SDM model: the file is empty/],
+    ['sdmModel', sdm.subarray(0, sdm.length >> 1), /SDM.*(truncated|checksum)/i],
+    ['sdmModel', flip(sdm, 4000), /checksum/],
+    ['sdmModel', text('not a model, just text'), /magic|not an aumotion/i],
+    ['faceDetector', new Uint8Array(0), /face detector: the file is empty/],
+    ['faceDetector', det.subarray(0, det.length - 7), /face detector.*(truncated|checksum|size)/i],
+    ['faceDetector', text('hello'), /face detector.*truncated/i],
+    ['faceDetector', flip(det, 3000), /face detector.*checksum|checksum/i],
+    ['sdmModel', sdm.subarray(0, 1000), /SDM.*(truncated|checksum)/i],
+  ];
+  for (const [option, bytes, pattern] of trackerCases) {
+    await assert.rejects(createFaceTracker({ [option]: bytes }), (e) => { assert.match(e.message, pattern, `${option}: ${e.message}`); return true; });
+    await assert.rejects(createAumotion({ tracker: { [option]: bytes }, au: false }), pattern);
+  }
+  for (const bytes of [new Uint8Array(0), au.subarray(0, au.length * 0.3), text('not an onnx model')]) {
+    await assert.rejects(createAuRegressor({ model: bytes, threads: 1 }), /the AU model cannot be loaded \(.+\)/);
+  }
+  await assert.rejects(createFaceTracker({ sdmModel: join(ROOT, 'no', 'such', 'sdm.bin') }), /cannot read the SDM landmark model at .*sdm\.bin: ENOENT/);
+  await assert.rejects(createAuRegressor({ model: join(ROOT, 'no', 'such.onnx') }), /cannot read the AU model at .*such\.onnx: ENOENT/);
+  // Usable afterwards: the default models load and find the face.
+  const pipeline = await createAumotion({ au: { threads: 1 } });
+  const img = samplePhoto(6);
+  const f = await pipeline.process(img.data, img.width, img.height, 0);
+  assert.ok(f.face && f.aus?.length === 24, 'the pipeline works after the failed loads');
+  await pipeline.dispose();
+});
+
+// createAumotion loads the tracker and the AU model in parallel; when one fails, the other must be
+// disposed, or every retry with a bad AU model leaks a tracker (its WASM memory, ~7-10 MB).
+test('API: a failed createAumotion leaves no tracker behind (WASM memory flat over repeated failures)', async () => {
+  const core = await loadCore();
+  const bad = text('not an onnx model');
+  const settle = () => new Promise((r) => setTimeout(r, 200));
+  for (let i = 0; i < 2; i++) { await createAumotion({ au: { model: bad, threads: 1 } }).catch(() => {}); await settle(); }
+  const before = core.HEAPU8.length;
+  for (let i = 0; i < 8; i++) { await createAumotion({ au: { model: bad, threads: 1 } }).catch(() => {}); await settle(); }
+  assert.equal(core.HEAPU8.length, before, `WASM memory ${before / 2 ** 20} -> ${core.HEAPU8.length / 2 ** 20} MB over 8 failed loads`);
+});
+
+// ---- frames -------------------------------------------------------------------------------------
+
+test('API: 1x1 and 4K frames work (a face scaled into 3840x2160 is found); wrong sizes, empty images, NaN/inf boxes and landmarks are clear errors', async () => {
+  const pipeline = await createAumotion({ au: { threads: 1 } });
+  const { tracker } = pipeline;
+  try {
+    // 1x1, RGBA and gray: no face, no error.
+    assert.equal((await pipeline.process(new Uint8Array(4).fill(200), 1, 1, 0)).face, false);
+    assert.equal((await pipeline.process(new Uint8Array(1), 1, 1, 0)).face, false);
+    // 4K: the sample photo's face scaled to ~600 px wide, centred at (60 %, 40 %) of the frame.
+    const img = samplePhoto(6);
+    const f0 = await pipeline.process(img.data, img.width, img.height, 0);
+    assert.ok(f0.face);
+    const box = Array.from(f0.box);
+    const W = 3840, H = 2160, s = box[2] / 600, cx = box[0] + box[2] / 2, cy = box[1] + box[3] / 2;
+    const frame = warpFrame(img, { a: s, b: 0, tx: cx - s * W * 0.6, ty: cy - s * H * 0.4 }, W, H);
+    pipeline.reset();
+    const t0 = performance.now();
+    const f = await pipeline.process(frame, W, H, 0);
+    const ms = performance.now() - t0;
+    assert.ok(f.face, 'a face in the 4K frame');
+    const [x, y, w, h] = f.box;
+    assert.ok(Math.abs(x + w / 2 - W * 0.6) < w / 3 && Math.abs(y + h / 2 - H * 0.4) < h / 3, `4K box ${Array.from(f.box).map(Math.round)} around (${W * 0.6}, ${H * 0.4})`);
+    assert.ok(w > 400 && w < 800, `4K face width ${w}`);
+    assert.equal(f.aus?.length, 24, 'AUs on the 4K frame');
+    console.log(`# 4K frame (3840x2160, face ~600 px): ${ms.toFixed(0)} ms`);
+    // Also as gray bytes.
+    const gray = new Uint8Array(W * H);
+    for (let i = 0; i < gray.length; i++) gray[i] = frame[4 * i + 1];
+    pipeline.reset();
+    assert.ok((await pipeline.process(gray, W, H, 0)).face, 'a face in the 4K gray frame');
+
+    // Wrong buffer sizes, empty images, bad sizes: RangeError/TypeError naming the problem.
+    assert.throws(() => tracker.process(new Uint8Array(0), 0, 0), /frame size 0x0 is not between 1x1 and 8192x8192/);
+    assert.throws(() => tracker.process(new Uint8Array(0), 10, 10), /0 bytes is neither RGBA nor gray for 10x10/);
+    assert.throws(() => tracker.process(new Uint8Array(W * H * 4 - 1), W, H), /neither RGBA nor gray for 3840x2160/);
+    assert.throws(() => tracker.process(new Uint8Array(12), 2, 2), /neither RGBA nor gray/);
+    assert.throws(() => tracker.process(new Uint8Array(16), NaN, 2), /frame size NaN/);
+    assert.throws(() => tracker.process(new Uint8Array(16), 2.5, 2), /frame size/);
+    assert.throws(() => tracker.process(new Float32Array(16), 2, 2), /must be a Uint8Array/);
+    assert.throws(() => tracker.process(null, 2, 2), /must be a Uint8Array/);
+    await assert.rejects(pipeline.process(new Uint8Array(3), 1, 1, 0), /neither RGBA nor gray/);
+    // fitBox: NaN/inf/huge/off-frame/missing boxes.
+    const px = new Uint8Array(64 * 64 * 4);
+    for (const b of [[NaN, 0, 20, 20], [0, 0, Infinity, 20], [0, 0, 20, -Infinity], [0, 0, 1e22, 1e22], [5000, 5000, 20, 20], [0, 0, 2, 2]]) {
+      assert.throws(() => tracker.fitBox(px, 64, 64, b), /fitBox failed \(-1\): box must be finite/, String(b));
+    }
+    assert.throws(() => tracker.fitBox(px, 64, 64, null), /fitBox needs a box \[x, y, w, h\]/);
+    assert.throws(() => tracker.fitBox(px, 64, 64, [1, 2]), /fitBox needs a box/);
+    assert.throws(() => tracker.fitBox(new Uint8Array(0), 0, 0, [0, 0, 10, 10]), /frame size 0x0/);
+    // Landmarks for the pose solver: NaN/inf -> no pose (null), wrong length -> RangeError.
+    for (const v of [NaN, Infinity, -Infinity]) {
+      const lm = Float32Array.from(f0.landmarks);
+      lm[60] = v;
+      assert.equal(await solveHeadPose(lm, img.width, img.height), null, `a landmark = ${v}`);
+      assert.equal(await solveHeadPose(new Float32Array(136).fill(v), img.width, img.height), null);
+    }
+    assert.equal(await solveHeadPose(new Float32Array(136), img.width, img.height), null, 'all landmarks at one point');
+    await assert.rejects(solveHeadPose(new Float32Array(10), 640, 480), /needs 68 landmarks \(136 numbers/);
+    await assert.rejects(solveHeadPose(null, 640, 480), /needs 68 landmarks/);
+    assert.equal(await solveHeadPose(f0.landmarks, 0, 480), null, 'a 0-wide image');
+    const pose = await solveHeadPose(Float32Array.from([...f0.landmarks, 1, 2, 3]), img.width, img.height);
+    assert.ok(pose?.ok, 'extra values after the 136 are ignored');
+    // Tracker options: NaN/inf/unknown.
+    assert.throws(() => tracker.setOptions({ acquireThreshold: NaN }), /bad value NaN for acquireThreshold/);
+    assert.throws(() => tracker.setOptions({ detectorScaleFactor: Infinity }), /bad value Infinity/);
+    assert.throws(() => tracker.setOptions({ frobnicate: 1 }), /unknown tracker option "frobnicate"/);
+    // The AU regressor: a crop of the wrong size.
+    await assert.rejects(pipeline.regressor.run(new Uint8Array(10)), /the AU crop must be \d+x\d+ RGB/);
+    await assert.rejects(pipeline.regressor.run(null), /the AU crop must be/);
+    // Still usable after all of it.
+    pipeline.reset();
+    const again = await pipeline.process(img.data, img.width, img.height, 0);
+    assert.ok(again.face && again.aus.length === 24, 'tracks after the bad calls');
+  } finally {
+    await pipeline.dispose();
+  }
+});
+
+// ---- avatars ------------------------------------------------------------------------------------
+
+/** A tiny .glb: one triangle, with morph targets named `targets` (none: no morph targets). */
+async function tinyGlb(targets = []) {
+  const doc = new Document();
+  const buffer = doc.createBuffer();
+  const pos = doc.createAccessor().setType('VEC3').setBuffer(buffer).setArray(new Float32Array([-0.05, 0, 0, 0.05, 0, 0, 0, 0.1, 0.02]));
+  const prim = doc.createPrimitive().setAttribute('POSITION', pos);
+  for (const name of targets) {
+    const d = doc.createAccessor().setType('VEC3').setBuffer(buffer).setArray(new Float32Array([0, 0, 0.01, 0, 0, 0, 0, -0.01, 0]));
+    prim.addTarget(doc.createPrimitiveTarget(name).setAttribute('POSITION', d));
+  }
+  const mesh = doc.createMesh('Face').addPrimitive(prim);
+  if (targets.length) mesh.setWeights(targets.map(() => 0));
+  doc.createScene().addChild(doc.createNode('Head').setMesh(mesh));
+  return new WebIO().writeBinary(doc);
+}
+
+const ONE_FRAME = [{ index: 0, time: 0, face: true, confidence: 1, box: [0, 0, 1, 1], landmarks: null, aus: new Array(24).fill(0.5), pose: { quaternion: [0, 0, 0, 1], yawPitchRoll: [0, 0, 0], translation: [0, 0, -500] } }];
+
+test('API: avatars that are not glTF, have no morph targets, are truncated or too large: loadAvatar and exportAnimationGlb', async () => {
+  assert.equal(MAX_AVATAR_BYTES, DEFAULT_MAX_AVATAR_BYTES, 'the exporter and the rig share one size limit');
+  const good = await tinyGlb(['jawOpen', 'eyeBlinkLeft']);
+  const noMorph = await tinyGlb();
+  const cases = [
+    ['text', text('this is not a 3D model'), 'NOT_GLTF', /not a glTF 3D model/, 'NOT_GLTF', /not a glTF file/],
+    ['empty', new Uint8Array(0), 'NOT_GLTF', /is empty/, 'NOT_GLTF', /not a glTF file/],
+    ['JPEG', readFileSync(samplePhoto(1).path), 'NOT_GLTF', /JPEG image/, 'NOT_GLTF', /not a glTF file/],
+    ['no morph targets', noMorph, 'NO_MORPH_TARGETS', /has no morph targets/, 'NO_MORPH_TARGETS', /none of the 24 ARKit-style morph targets/],
+    ['truncated', good.subarray(0, good.length >> 1), 'PARSE', new RegExp(`truncated GLB file: its header says ${good.length} bytes, but the file has only ${good.length >> 1}`), 'PARSE', /truncated GLB file/],
+    ['GLB magic, garbage', Uint8Array.from([0x67, 0x6c, 0x54, 0x46, 2, 0, 0, 0, 44, 0, 0, 0, ...new Array(32).fill(7)]), 'PARSE', /could not be read/, 'PARSE', /cannot be read as glTF/],
+  ];
+  for (const [what, bytes, rigCode, rigMessage, expCode, expMessage] of cases) {
+    await assert.rejects(loadAvatar(bytes), (e) => e instanceof AvatarError && e.code === rigCode && rigMessage.test(e.message), `loadAvatar: ${what}`);
+    await assert.rejects(exportAnimationGlb({ avatar: bytes, frames: ONE_FRAME, fps: 30 }), (e) => e instanceof AvatarError && e.code === expCode && expMessage.test(e.message), `exportAnimationGlb: ${what}`);
+  }
+  // Over the size limit (a small maxBytes stands in for a huge file): refused before parsing.
+  await assert.rejects(loadAvatar(good, { maxBytes: 100 }), (e) => e.code === 'TOO_LARGE' && /is \d+ bytes; avatars are limited to 100 bytes/.test(e.message), 'rig TOO_LARGE');
+  await assert.rejects(loadAvatar(new Blob([good]), { maxBytes: 100 }), (e) => e.code === 'TOO_LARGE');
+  await assert.rejects(exportAnimationGlb({ avatar: good, frames: ONE_FRAME, maxBytes: 100 }), (e) => e.code === 'TOO_LARGE' && /limited to/.test(e.message), 'exporter TOO_LARGE');
+  // Usable afterwards: the good avatar loads and exports.
+  const rig = await loadAvatar(good);
+  assert.deepEqual(rig.supported, ['eyeBlinkLeft', 'jawOpen']);
+  const glb = await exportAnimationGlb({ avatar: good, frames: ONE_FRAME, fps: 30 });
+  assert.ok(glb.length > good.length);
+});
+
+// ---- CLI ----------------------------------------------------------------------------------------
+
+const ffmpeg = (...args) => {
+  const r = spawnSync('ffmpeg', ['-v', 'error', '-y', ...args], { maxBuffer: 1 << 28 });
+  assert.equal(r.status, 0, String(r.stderr));
+};
+
+/** A clip of sample6's face, moving a little (as tests/cli.test.js), H.264. */
+function faceClip(path, { n = 10, fps = 10, faststart = false } = {}) {
+  const W = 640, H = 480, img = samplePhoto(6), frames = [];
+  for (let i = 0; i < n; i++) {
+    const s = 0.5 + 0.03 * Math.sin(i / 3), ang = 0.08 * Math.sin(i / 4);
+    const a = s * Math.cos(ang), b = s * Math.sin(ang), cx = 350 + 15 * Math.sin(i / 5), cy = 650;
+    frames.push(warpFrame(img, { a, b, tx: cx - (a * W / 2 - b * H / 2), ty: cy - (b * W / 2 + a * H / 2) }, W, H));
+  }
+  const r = spawnSync('ffmpeg', ['-v', 'error', '-y', '-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${W}x${H}`, '-r', String(fps), '-i', 'pipe:0',
+    '-pix_fmt', 'yuv420p', ...(faststart ? ['-movflags', '+faststart'] : []), path], { input: Buffer.concat(frames) });
+  assert.equal(r.status, 0, String(r.stderr));
+}
+
+const cut = (from, to, fraction) => writeFileSync(to, readFileSync(from).subarray(0, Math.floor(readFileSync(from).length * fraction)));
+
+/** The stderr lines of a run, each checked to be one line naming `file`. */
+function lineFor(stderr, file) {
+  const lines = stderr.trim().split('\n').filter((l) => l.includes(file));
+  assert.equal(lines.length, 1, `one line for ${file}:\n${stderr}`);
+  return lines[0];
+}
+
+test('CLI track: bad inputs exit 1 with one line each (file and reason); the other inputs are still written', { skip: SKIP_FFMPEG, timeout: 240_000 }, () => {
+  const dir = mkdtempSync(join(tmpdir(), 'aumotion-hardening-cli-'));
+  try {
+    const p = (name) => join(dir, name);
+    faceClip(p('face.mp4'), { n: 10 });
+    faceClip(p('face-faststart.mp4'), { n: 10, faststart: true });
+    writeFileSync(p('empty.mp4'), '');
+    writeFileSync(p('text.mp4'), 'this is a text file named like a video\n');
+    cut(p('face.mp4'), p('cut-index.mp4'), 0.3); // moov atom at the end: cut off
+    cut(p('face-faststart.mp4'), p('cut-data.mp4'), 0.3); // moov first: the frames are cut off
+    ffmpeg('-f', 'lavfi', '-i', 'sine=frequency=440:duration=1', p('audio.mp4'));
+    ffmpeg('-f', 'lavfi', '-i', 'testsrc=size=320x240:rate=10:duration=1', '-pix_fmt', 'yuv420p', p('noface.mp4'));
+    ffmpeg('-i', p('face.mp4'), '-c:v', 'mpeg4', '-q:v', '3', p('mpeg4.mp4')); // MPEG-4 Part 2: browsers refuse it, ffmpeg decodes it
+    const onePx = spawnSync('ffmpeg', ['-v', 'error', '-y', '-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', '1x1', '-i', 'pipe:0', '-frames:v', '1', p('one.png')], { input: Buffer.alloc(4, 128) });
+    assert.equal(onePx.status, 0, String(onePx.stderr));
+    const out = p('out') + '/';
+    const inputs = ['empty.mp4', 'text.mp4', 'cut-index.mp4', 'cut-data.mp4', 'audio.mp4', 'missing.mp4', 'noface.mp4', 'mpeg4.mp4', 'one.png', 'face.mp4'];
+    const t0 = performance.now();
+    const r = run('track', ...inputs.map(p), '-o', out);
+    const secs = (performance.now() - t0) / 1000;
+    assert.equal(r.status, 1, r.stderr);
+    const expected = {
+      'empty.mp4': /: the file is empty$/,
+      'text.mp4': /: not a readable image or video: the file contains text$/,
+      'cut-index.mp4': /: the MP4\/MOV file is truncated or incomplete: its index \(the moov atom\) is missing/,
+      'cut-data.mp4': /: the video is truncated \(the file ends early\): not one of its frames could be decoded$/,
+      'audio.mp4': /: the file has no video track$/,
+      'missing.mp4': /: no such file$/,
+    };
+    for (const [file, reason] of Object.entries(expected)) {
+      const line = lineFor(r.stderr, file);
+      assert.ok(line.startsWith(`aumotion: ${p(file)}: `), line);
+      assert.match(line, reason);
+      assert.ok(!existsSync(join(out, file.replace('.mp4', '.json'))), `nothing written for ${file}`);
+    }
+    // Written: the MPEG-4 Part 2 clip (with its face), the no-face clip and the 1x1 image (with a note).
+    const doc = (name) => JSON.parse(readFileSync(join(out, `${name}.json`), 'utf8'));
+    assert.ok(doc('face').summary.framesWithFace >= 8, `face.mp4: ${doc('face').summary.framesWithFace} frames with a face`);
+    assert.equal(doc('mpeg4').frames.length, 10);
+    assert.ok(doc('mpeg4').summary.framesWithFace >= 8, 'the MPEG-4 Part 2 clip is tracked like the H.264 one');
+    assert.equal(doc('noface').frames.length, 10);
+    assert.equal(doc('noface').summary.framesWithFace, 0);
+    assert.match(lineFor(r.stderr, 'noface.mp4'), /note: no face was found in any of its 10 frames$/);
+    assert.deepEqual([doc('one').source.width, doc('one').source.height, doc('one').frames[0].face], [1, 1, false]);
+    assert.match(lineFor(r.stderr, 'one.png'), /note: no face was found in the image$/);
+    assert.equal(r.stderr.trim().split('\n').length, Object.keys(expected).length + 2, r.stderr);
+    console.log(`# CLI track, ${inputs.length} inputs: ${secs.toFixed(1)} s`);
+
+    // A truncated file whose first frames survive: refused too (no half track), with the counts.
+    faceClip(p('long.mp4'), { n: 40, faststart: true });
+    cut(p('long.mp4'), p('cut-late.mp4'), 0.85);
+    const late = run('track', p('cut-late.mp4'), '-o', p('late.json'));
+    assert.equal(late.status, 1);
+    assert.match(late.stderr, /cut-late\.mp4: the video is truncated \(the file ends early\): only \d+ of its 40 frames could be decoded/);
+    assert.ok(!existsSync(p('late.json')));
+  } finally {
+    rmSync(dir, { recursive: true, force: true });
+  }
+});
+
+test('CLI export: a bad avatar or a video without a face exits 1 with one line, nothing written; a good export afterwards works', { skip: SKIP_FFMPEG, timeout: 240_000 }, async () => {
+  const dir = mkdtempSync(join(tmpdir(), 'aumotion-hardening-export-'));
+  try {
+    const p = (name) => join(dir, name);
+    faceClip(p('face.mp4'), { n: 6 });
+    ffmpeg('-f', 'lavfi', '-i', 'testsrc=size=320x240:rate=10:duration=1', '-pix_fmt', 'yuv420p', p('noface.mp4'));
+    writeFileSync(p('not-a-glb.txt'), 'a text file, not an avatar');
+    writeFileSync(p('no-morphs.glb'), await tinyGlb());
+    const good = await tinyGlb(['jawOpen', 'eyeBlinkLeft', 'eyeBlinkRight']);
+    writeFileSync(p('own.glb'), good);
+    writeFileSync(p('truncated.glb'), good.subarray(0, good.length >> 1));
+    writeFileSync(p('huge.glb'), '');
+    truncateSync(p('huge.glb'), MAX_AVATAR_BYTES + 1024 * 1024); // sparse: 65 MiB of zeros on disk for free
+    const cases = [
+      ['not-a-glb.txt', /not-a-glb\.txt: NOT_GLTF: the avatar is not a glTF file/],
+      ['no-morphs.glb', /no-morphs\.glb: NO_MORPH_TARGETS: the avatar has none of the 24 ARKit-style morph targets/],
+      ['truncated.glb', /truncated\.glb: PARSE: the avatar is a truncated GLB file/],
+      ['huge.glb', /huge\.glb: TOO_LARGE: the avatar is 65\.0 MB; avatars are limited to 64 MB/],
+      ['nope.glb', /nope\.glb: no such file/],
+    ];
+    for (const [avatar, pattern] of cases) {
+      const r = run('export', p('face.mp4'), '-o', p('out.glb'), '--avatar', p(avatar));
+      assert.equal(r.status, 1, `${avatar}: ${r.stderr}`);
+      assert.equal(r.stderr.trim().split('\n').length, 1, r.stderr);
+      assert.match(r.stderr, pattern);
+      assert.ok(!existsSync(p('out.glb')), `nothing written for ${avatar}`);
+    }
+    const none = run('export', p('noface.mp4'), '-o', p('out.glb'));
+    assert.equal(none.status, 1);
+    assert.match(none.stderr.trim(), /^aumotion: .*noface\.mp4: NO_FACE: no face was found in any of its 10 frames, so there is nothing to animate \(nothing written\)$/);
+    assert.ok(!existsSync(p('out.glb')));
+    const bad = run('export', p('not-a-glb.txt'), '-o', p('out.glb'));
+    assert.equal(bad.status, 1);
+    assert.match(bad.stderr.trim(), /^aumotion: .*not-a-glb\.txt: not a readable image or video: the file contains text$/);
+    // A good export still works.
+    const ok = run('export', p('face.mp4'), '-o', p('out.glb'), '--avatar', p('own.glb'));
+    assert.equal(ok.status, 0, ok.stderr);
+    assert.ok(readFileSync(p('out.glb')).length > good.length);
+  } finally {
+    rmSync(dir, { recursive: true, force: true });
+  }
+});
