@@ -15,7 +15,7 @@ import { spawnSync } from 'node:child_process';
 import { existsSync, mkdtempSync, readFileSync, rmSync, truncateSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { Document, WebIO } from '@gltf-transform/core';
+import { tinyGlb } from './helpers/gltf.js';
 import { ROOT, SKIP_FFMPEG, samplePhoto, warpFrame } from './helpers/fixtures.js';
 import { createFaceTracker, solveHeadPose } from '../web/src/faceTracker.js';
 import { createAumotion } from '../web/src/pipeline.js';
@@ -155,21 +155,6 @@ test('API: 1x1 and 4K frames work (a face scaled into 3840x2160 is found); wrong
 
 // ---- avatars ------------------------------------------------------------------------------------
 
-/** A tiny .glb: one triangle, with morph targets named `targets` (none: no morph targets). */
-async function tinyGlb(targets = []) {
-  const doc = new Document();
-  const buffer = doc.createBuffer();
-  const pos = doc.createAccessor().setType('VEC3').setBuffer(buffer).setArray(new Float32Array([-0.05, 0, 0, 0.05, 0, 0, 0, 0.1, 0.02]));
-  const prim = doc.createPrimitive().setAttribute('POSITION', pos);
-  for (const name of targets) {
-    const d = doc.createAccessor().setType('VEC3').setBuffer(buffer).setArray(new Float32Array([0, 0, 0.01, 0, 0, 0, 0, -0.01, 0]));
-    prim.addTarget(doc.createPrimitiveTarget(name).setAttribute('POSITION', d));
-  }
-  const mesh = doc.createMesh('Face').addPrimitive(prim);
-  if (targets.length) mesh.setWeights(targets.map(() => 0));
-  doc.createScene().addChild(doc.createNode('Head').setMesh(mesh));
-  return new WebIO().writeBinary(doc);
-}
 
 const ONE_FRAME = [{ index: 0, time: 0, face: true, confidence: 1, box: [0, 0, 1, 1], landmarks: null, aus: new Array(24).fill(0.5), pose: { quaternion: [0, 0, 0, 1], yawPitchRoll: [0, 0, 0], translation: [0, 0, -500] } }];
 

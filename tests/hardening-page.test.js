@@ -17,7 +17,7 @@ import { spawnSync } from 'node:child_process';
 import { mkdtempSync, readFileSync, readdirSync, rmSync, truncateSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { Document, WebIO } from '@gltf-transform/core';
+import { tinyGlb } from './helpers/gltf.js';
 import { ROOT, SKIP_FFMPEG, samplePhoto, warpFrame } from './helpers/fixtures.js';
 import { SKIP_CHROMIUM, launchChromium, serveRepo } from './helpers/browser.js';
 
@@ -43,20 +43,6 @@ function faceFrames(n, W = 640, H = 480) {
 }
 const raw = (w, h, fps = 10) => ['-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${w}x${h}`, '-r', String(fps), '-i', 'pipe:0'];
 
-async function tinyGlb(targets = []) {
-  const doc = new Document();
-  const buffer = doc.createBuffer();
-  const pos = doc.createAccessor().setType('VEC3').setBuffer(buffer).setArray(new Float32Array([-0.05, 0, 0, 0.05, 0, 0, 0, 0.1, 0.02]));
-  const prim = doc.createPrimitive().setAttribute('POSITION', pos);
-  for (const name of targets) {
-    const d = doc.createAccessor().setType('VEC3').setBuffer(buffer).setArray(new Float32Array([0, 0, 0.01, 0, 0, 0, 0, -0.01, 0]));
-    prim.addTarget(doc.createPrimitiveTarget(name).setAttribute('POSITION', d));
-  }
-  const mesh = doc.createMesh('Face').addPrimitive(prim);
-  if (targets.length) mesh.setWeights(targets.map(() => 0));
-  doc.createScene().addChild(doc.createNode('Head').setMesh(mesh));
-  return new WebIO().writeBinary(doc);
-}
 
 /** The media and avatar files of the tests, in `dir`. */
 async function makeFiles(dir) {

@@ -13,3 +13,20 @@ export function glbJson(bytes) {
   const length = b.readUInt32LE(12);
   return JSON.parse(b.subarray(20, 20 + length).toString('utf8'));
 }
+
+/** A tiny .glb: one triangle in a mesh `Face` under a node `Head`, with morph targets named `targets` (none: no morph targets). */
+export async function tinyGlb(targets = []) {
+  const { Document, WebIO } = await import('@gltf-transform/core');
+  const doc = new Document();
+  const buffer = doc.createBuffer();
+  const pos = doc.createAccessor().setType('VEC3').setBuffer(buffer).setArray(new Float32Array([-0.05, 0, 0, 0.05, 0, 0, 0, 0.1, 0.02]));
+  const prim = doc.createPrimitive().setAttribute('POSITION', pos);
+  for (const name of targets) {
+    const d = doc.createAccessor().setType('VEC3').setBuffer(buffer).setArray(new Float32Array([0, 0, 0.01, 0, 0, 0, 0, -0.01, 0]));
+    prim.addTarget(doc.createPrimitiveTarget(name).setAttribute('POSITION', d));
+  }
+  const mesh = doc.createMesh('Face').addPrimitive(prim);
+  if (targets.length) mesh.setWeights(targets.map(() => 0));
+  doc.createScene().addChild(doc.createNode('Head').setMesh(mesh));
+  return new WebIO().writeBinary(doc);
+}
