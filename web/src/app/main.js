@@ -185,16 +185,22 @@ function showResult(file, result, seconds) {
 }
 
 // The avatar plays the recorded result in sync with the video (frame by frame where supported).
+// One loop for the page's life: it follows whatever the playback element shows.
+let following = false;
 function followPlayback() {
-  const step = (now, meta) => {
-    const i = avatar.recordedFrameAt((meta?.mediaTime ?? playback.currentTime) * 1000);
+  if (following) return;
+  following = true;
+  const show = (mediaTime) => {
+    if (playback.hidden || !avatar.recording) return;
+    const i = avatar.recordedFrameAt(mediaTime * 1000);
     avatar.showRecordedFrame(i);
     timeline.cursor(i);
     showRecordedReadout(i);
-    if (!playback.hidden) schedule();
   };
-  const schedule = () => (playback.requestVideoFrameCallback ? playback.requestVideoFrameCallback(step) : requestAnimationFrame(() => step()));
-  playback.addEventListener('seeked', () => step(), { once: false });
+  const schedule = () => (playback.requestVideoFrameCallback
+    ? playback.requestVideoFrameCallback((now, meta) => { show(meta.mediaTime); schedule(); })
+    : requestAnimationFrame(() => { show(playback.currentTime); schedule(); }));
+  playback.addEventListener('seeked', () => show(playback.currentTime)); // also while paused
   schedule();
 }
 

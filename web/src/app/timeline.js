@@ -23,7 +23,13 @@ export function createTimeline(canvas, picker, names) {
     if (!curves) return;
     const n = curves.face.length, x = (i) => (i / Math.max(1, n - 1)) * w;
     ctx.fillStyle = '#e3e6ea';
-    for (let i = 0; i < n; i++) if (!curves.face[i]) ctx.fillRect(x(i), 0, Math.max(1, w / n), h);
+    for (let i = 0; i < n; i++) {
+      if (curves.face[i]) continue;
+      let j = i;
+      while (j + 1 < n && !curves.face[j + 1]) j++; // one band per run of frames without a face
+      ctx.fillRect(x(i), 0, Math.max(1, x(j + 1) - x(i)), h);
+      i = j;
+    }
     [...chosen].forEach((name, c) => {
       const k = names.indexOf(name);
       ctx.strokeStyle = COLORS[c % COLORS.length];
