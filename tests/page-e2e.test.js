@@ -49,7 +49,7 @@ test('the page: live camera drives the avatar; a dropped video downloads a valid
       window.__frames = [];
       document.addEventListener('frame', (e) => {
         const rig = e.target.rig;
-        window.__frames.push({ face: e.detail.face, aus: e.detail.aus, landmarks: e.detail.landmarks?.length ?? 0, influences: rig ? rig.meshes.flatMap((m) => Array.from(m.morphTargetInfluences)) : null });
+        window.__frames.push({ source: e.detail.source, face: e.detail.face, aus: e.detail.aus, landmarks: e.detail.landmarks?.length ?? 0, influences: rig ? rig.meshes.flatMap((m) => Array.from(m.morphTargetInfluences)) : null });
       });
     });
     await page.goto(server.url('/'));
@@ -61,7 +61,7 @@ test('the page: live camera drives the avatar; a dropped video downloads a valid
     await page.waitForFunction(() => window.__frames.filter((f) => f.face).length >= 40, null, { timeout: 180_000 });
     await page.screenshot({ path: join(OUT, 'page-live.png') });
     const frames = await page.evaluate(() => window.__frames);
-    const withFace = frames.filter((f) => f.face && f.influences);
+    const withFace = frames.filter((f) => f.source === 'camera' && f.face && f.influences);
     assert.ok(withFace.length >= 40, `${withFace.length} live frames with a face`);
     assert.ok(withFace.every((f) => f.landmarks === 68 && f.aus.length === 24), 'frame events carry the track schema');
     // The morph influences follow the clip: some target moves by more than 0.1 over 40 frames.
@@ -85,6 +85,9 @@ test('the page: live camera drives the avatar; a dropped video downloads a valid
     const resultText = await page.textContent('#result-text');
     assert.match(resultText, new RegExp(`${expected} frames`), resultText);
     assert.match(resultText, /without \(marked grey\)/, 'the no-face frames are reported');
+    const videoEvents = await page.evaluate(() => window.__frames.filter((f) => f.source === 'video'));
+    assert.equal(videoEvents.length, expected, 'one frame event per video frame');
+    assert.ok(videoEvents.some((f) => f.face) && videoEvents.some((f) => !f.face));
 
     const download = async (button) => {
       const [d] = await Promise.all([page.waitForEvent('download'), page.click(button)]);

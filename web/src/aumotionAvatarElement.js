@@ -7,7 +7,7 @@
 // webcam when connected), `mirror` (the avatar acts as your reflection), `smoothing` ("off", or
 // "minCutoff,beta" of the AU 1€ filter), `worker="off"` (run the pipeline on the page's thread).
 // Events (bubbling, composed): `frame` (detail: one `aumotion track` frame, see README, plus `ms`
-// per stage), `error` (detail: { code, message }), `avatarload` (detail: { supported, missing }),
+// per stage and `source`: 'camera' or 'video'; one per processed frame, live or of a video), `error` (detail: { code, message }), `avatarload` (detail: { supported, missing }),
 // `progress` (detail: { done, total, fps } while a video is processed).
 // Styling: the element is a block (default 360 x 360 px); `::part(canvas)` and `::part(message)`.
 import { AmbientLight, DirectionalLight, HemisphereLight, PerspectiveCamera, Scene, SRGBColorSpace, WebGLRenderer } from 'three';
@@ -46,7 +46,7 @@ export function parseSmoothing(value) {
 /**
  * The detail of the `frame` event: one `aumotion track` frame (calibrated AUs), plus the tracker's
  * `mode`, per-stage `ms` and the camera frame's size.
- * @typedef {import('./trackSchema.js').TrackFrame & { mode: 'none'|'detected'|'tracked', ms: { track: number, au: number }, width: number, height: number }} AumotionFrameDetail
+ * @typedef {import('./trackSchema.js').TrackFrame & { source: 'camera'|'video', mode: 'none'|'detected'|'tracked', ms: { track: number, au: number }, width: number, height: number }} AumotionFrameDetail
  */
 
 export class AumotionAvatarElement extends HTMLElement {
@@ -275,8 +275,9 @@ export class AumotionAvatarElement extends HTMLElement {
     this.applyPose(aus, this._filledPose);
   }
 
-  _emitFrame(result, aus) {
+  _emitFrame(result, aus, source = 'camera') {
     const detail = trackFrameJSON(result.index, { ...result, pose: result.pose ?? { ok: false }, aus });
+    detail.source = source;
     detail.mode = result.mode;
     detail.ms = result.ms;
     detail.width = result.width;
@@ -329,10 +330,15 @@ export class AumotionAvatarElement extends HTMLElement {
     this._hideMessage();
     let result;
     try {
+      let shownAt = 0;
       result = await this.pipeline.processVideo(file, {
         signal,
+        onFrame: (f) => {
+          this._emitFrame(f, f.aus, 'video');
+          const now = performance.now();
+          if (now - shownAt > 100) { shownAt = now; this.applyPose(f.aus, f.pose); } // a preview, not every frame
+        },
         onProgress: (p) => {
-          if (p.latest) this.applyPose(p.latest.aus, p.latest.pose);
           onProgress?.(p);
           this.dispatchEvent(new CustomEvent('progress', { detail: { done: p.done, total: p.total, fps: p.fps }, bubbles: true, composed: true }));
         },

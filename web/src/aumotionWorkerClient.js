@@ -42,6 +42,7 @@ export class AumotionWorker {
     this._next = 1;
     this._pending = new Map();
     this._progress = new Map();
+    this._frames = new Map();
     this.busy = false; // a live frame is in flight
     this.videoRunning = false;
     worker.onmessage = ({ data }) => this._receive(data);
@@ -50,6 +51,7 @@ export class AumotionWorker {
 
   _receive(data) {
     if (data.type === 'progress') return this._progress.get(data.id)?.(data);
+    if (data.type === 'frame') return this._frames.get(data.id)?.(data.frame);
     const pending = this._pending.get(data.id);
     if (!pending) return;
     this._pending.delete(data.id);
@@ -99,14 +101,17 @@ export class AumotionWorker {
    * Processes every frame of a video file. Resolves { cancelled, source, frames, seconds, curves }
    * (curves: aus n*24, yawPitchRoll n*3, quaternion n*4, face n, time n, as typed arrays).
    * @param {Blob} file
-   * @param {{ onProgress?: (p: { done: number, total: number, fps: number, latest: WorkerFrame|null }) => void, signal?: AbortSignal }} [opts]
+   * @param {{ onProgress?: (p: { done: number, total: number, fps: number, latest: WorkerFrame|null }) => void,
+   *   onFrame?: (frame: WorkerFrame) => void, signal?: AbortSignal }} [opts] `onFrame`: every frame's result, in order
+   *   (without it, progress carries the latest frame about every 100 ms)
    * @returns {Promise<VideoResult>}
    */
-  async processVideo(file, { onProgress, signal } = {}) {
+  async processVideo(file, { onProgress, onFrame, signal } = {}) {
     if (this.videoRunning) throw new Error('aumotion: a video is already being processed');
     this.videoRunning = true;
-    const { id, promise } = this._call('video', { file });
+    const { id, promise } = this._call('video', { file, frames: Boolean(onFrame) });
     if (onProgress) this._progress.set(id, onProgress);
+    if (onFrame) this._frames.set(id, onFrame);
     const abort = () => this._worker.postMessage({ id: 0, type: 'cancel', target: id });
     signal?.addEventListener('abort', abort, { once: true });
     try {
@@ -114,6 +119,7 @@ export class AumotionWorker {
     } finally {
       this.videoRunning = false;
       this._progress.delete(id);
+      this._frames.delete(id);
       signal?.removeEventListener('abort', abort);
     }
   }

@@ -38,7 +38,7 @@ avatar.ready.then(() => {
 let last = 0, fps = 0;
 avatar.addEventListener('frame', (e) => {
   const f = e.detail;
-  if (!avatar.stream) return; // frames of a video preview are shown by the progress handler
+  if (f.source !== 'camera') return; // a video's frames: its progress and playback show them
   const now = performance.now();
   if (last) fps = 0.9 * fps + 0.1 * (1000 / Math.max(1, now - last));
   last = now;

@@ -40,7 +40,8 @@ export function createPipelineHost(post) {
     reset() { pipeline.reset(); },
     smoothing({ smoothing }) { pipeline.setSmoothing(smoothing); },
 
-    async video({ id, file }) {
+    /** Every frame of a video file; `frames: true` also posts each frame's result ({ type: 'frame' }). */
+    async video({ id, file, frames: postFrames = false }) {
       const video = await openVideoFile(file);
       pipeline.reset();
       recording = new TrackRecording({ file: file.name ?? 'video', width: video.width, height: video.height, fps: video.fps, frames: video.frameCount });
@@ -53,7 +54,8 @@ export function createPipelineHost(post) {
             const pixels = reader.read(sample, video.width, video.height);
             const frame = await pipeline.process(pixels.data, video.width, video.height, time);
             recording.push(frame);
-            if (performance.now() - lastPost > 100) latest = summarize(frame);
+            if (postFrames) post({ type: 'frame', id, frame: summarize(frame) });
+            else if (performance.now() - lastPost > 100) latest = summarize(frame);
           } finally {
             sample.close();
           }
