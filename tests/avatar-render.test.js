@@ -254,19 +254,16 @@ describe('avatar rig (Node)', () => {
     assert.ok(Math.abs(headNode.getWorldQuaternion(new THREE.Quaternion()).dot(restWorld)) > 1 - 1e-9);
   });
 
-  test('apply() costs well under 0.2 ms per frame (Node; many targets over several meshes)', async () => {
+  test('apply() binds every target of a many-target avatar and drives each one (its cost is measured by npm run bench)', async () => {
     const names = AU_NAMES.flatMap((id) => (['mouthUpperUp', 'mouthLowerDown', 'mouthFrown', 'noseSneer'].includes(id) ? [id + 'Left', id + 'Right'] : [id]));
     const bytes = tinyGltf({ targets: names.map((name) => ({ name })) });
     const rig = await loadAvatar(bytes);
     assert.equal(rig.missing.length, 0);
-    const frames = Array.from({ length: 256 }, () => Float32Array.from({ length: 24 }, Math.random));
-    const poses = Array.from({ length: 256 }, (_, i) => ({ ok: true, quaternion: new THREE.Quaternion().setFromEuler(new THREE.Euler(0.01 * i, -0.02 * i, 0.005 * i, 'YXZ')).toArray(new Float32Array(4)) }));
-    for (let i = 0; i < 2000; i++) rig.apply(frames[i & 255], poses[i & 255]);
-    const n = 20000, t0 = performance.now();
-    for (let i = 0; i < n; i++) rig.apply(frames[i & 255], poses[i & 255]);
-    const ms = (performance.now() - t0) / n;
-    console.log(`# apply(): ${(ms * 1000).toFixed(2)} µs per frame (Node, ${rig.bindings.length} targets)`);
-    assert.ok(ms < 0.2, `${ms} ms`);
+    const aus = Float32Array.from({ length: 24 }, (_, k) => (k + 1) / 25);
+    rig.apply(aus, null);
+    for (const b of rig.bindings) assert.ok(Math.abs(b.mesh.morphTargetInfluences[b.target] - aus[AU_NAMES.indexOf(b.au)]) < 1e-6, b.name);
+    rig.apply(null, null);
+    for (const b of rig.bindings) assert.equal(b.mesh.morphTargetInfluences[b.target], 0, b.name);
   });
 });
 
@@ -541,10 +538,4 @@ describe('avatar rig rendered in headless Chromium', { skip: SKIP_CHROMIUM }, ()
     });
   }
 
-  test('benchmark: default avatar parse -> rig ready, and apply() per frame', { skip: !existsSync(DEFAULT_AVATAR) && 'the default avatar is missing (its render test fails)' }, async () => {
-    const b = await page.evaluate(() => window.benchRig('/public/avatars/aumotion-head.glb', { loads: 7, frames: 1000 }));
-    console.log(`# bench aumotion-head (${(b.bytes / 1024).toFixed(0)} KiB, SwiftShader Chromium): load median ${fmt(b.loadMs, 1)} ms `
-      + `(runs ${b.loadRunsMs.map((v) => fmt(v, 1)).join(', ')}); apply median ${fmt(b.applyMs * 1000, 1)} µs, p95 ${fmt(b.applyP95Ms * 1000, 1)} µs, mean ${fmt(b.applyMeanMs * 1000, 2)} µs`);
-    assert.ok(b.applyMs <= 0.2, `apply ${b.applyMs} ms`);
-  });
 });

@@ -274,7 +274,8 @@ describe('exporter', () => {
     assert.equal(report.issues.numErrors, 0, JSON.stringify(report.issues.messages.slice(0, 5)));
     const json = glbJson(glb);
     const inputJson = glbJson(readFileSync(DEFAULT_AVATAR));
-    if (inputJson.extensionsUsed?.includes('EXT_meshopt_compression')) assert.ok(json.extensionsUsed.includes('EXT_meshopt_compression'));
+    assert.ok(inputJson.extensionsUsed?.includes('EXT_meshopt_compression'), 'the default avatar is meshopt-compressed');
+    assert.ok(json.extensionsUsed.includes('EXT_meshopt_compression'), 'and the export stays compressed');
     const inSize = readFileSync(DEFAULT_AVATAR).length;
     assert.ok(glb.length < inSize * 1.5 + 200_000, `output ${glb.length} B for a ${inSize} B avatar`);
     assert.equal(json.animations.length, 1);

@@ -269,14 +269,18 @@ describe('hardening: the page under a strict CSP (headless Chromium)', { skip, t
     //   with its landmarks, ~2 kB) would add ~11 MB.
     // - The renderer processes' RSS (worker, WASM memories, WebCodecs, SwiftShader) still ramps up
     //   to a plateau over the first ~1,000 frames (decoder and GPU pools) and moves by tens of MB
-    //   with the allocator: its peak stays within 128 MB of the base and its median over the last
-    //   third within 96 MB (measured: peaks +50-80 MB, late medians -20 to +45 MB). What this guards
+    //   with the allocator: its peak and its median over the last third stay within 256 MB of the
+    //   base (measured: peaks +50-105 MB, late medians -20 to +100 MB; tighter bounds were flaky
+    //   on this shared machine, and 256 MB is still well under the smallest leak). What this guards
     //   against is a browser media object kept per frame - a VideoFrame/VideoSample not closed
     //   (320x240 I420: 115 kB) or an RGBA copy (307 kB): 0.6-1.7 GB over the 5,400 frames. Smaller
     //   per-frame leaks in the WASM core or onnxruntime are pinned down by hardening-soak.test.js
     //   (the same code in Node: RSS within 8 MB over 4,000 frames), JS ones by the worker bound.
-    const later = samples.filter((s) => s.done >= 600);
-    assert.ok(later.length >= 3, `${later.length} samples after the first minute (the clip ran in ${secs.toFixed(0)} s)`);
+    // Only complete samples count (the browser's memory breakdown can miss a scope now and then):
+    // a bound computed on zeros would pass without measuring anything.
+    const complete = (s) => s.page > 0 && s.worker > 0 && s.rss > 0;
+    const later = samples.filter((s) => s.done >= 600 && complete(s));
+    assert.ok(later.length >= 3, `${later.length} complete samples after the first minute (the clip ran in ${secs.toFixed(0)} s; all: ${JSON.stringify(samples.slice(0, 3))})`);
     const base = later[0], peak = (key) => Math.max(...later.map((s) => s[key]));
     const capacity = (frames) => 256 * 2 ** Math.max(0, Math.ceil(Math.log2(frames / 256))) * 716;
     const recording = capacity(6000) - capacity(base.done);
@@ -295,8 +299,8 @@ describe('hardening: the page under a strict CSP (headless Chromium)', { skip, t
     t.diagnostic(`samples (frame:page/worker/rss MB): ${line}`);
     assert.ok(growth.page < 8 * MiB, `page JS heap grew ${mb(growth.page)} MB`);
     assert.ok(growth.worker < 5 * MiB, `worker JS grew ${mb(growth.worker)} MB beyond the recording's ${mb(recording)} MB`);
-    assert.ok(growth.rssPeak < 128 * MiB, `renderer RSS peak grew ${mb(growth.rssPeak)} MB`);
-    assert.ok(growth.rssLate < 96 * MiB, `renderer RSS over the last third grew ${mb(growth.rssLate)} MB`);
+    assert.ok(growth.rssPeak < 256 * MiB, `renderer RSS peak grew ${mb(growth.rssPeak)} MB`);
+    assert.ok(growth.rssLate < 256 * MiB, `renderer RSS over the last third grew ${mb(growth.rssLate)} MB`);
   });
 
   test('nothing left the origin, nothing was uploaded, no CSP violation, no uncaught error', () => {

@@ -68,6 +68,9 @@ export class AumotionAvatarElement extends HTMLElement {
     this.stream = null;
     this.recording = null;
     this._gaps = new FaceGapFiller();
+    this._liveGen = 0;
+    this._liveCallback = null;
+    this._cameraStart = null;
     this._filledPose = { quaternion: null, ok: true };
     this._frameIndex = 0;
   }
@@ -173,7 +176,6 @@ export class AumotionAvatarElement extends HTMLElement {
     }
     if (this.rig) { this._scene?.remove(this.rig.object3d); this.rig.dispose(); }
     this.rig = rig;
-    this._avatarSource = source;
     this._scene?.add(rig.object3d);
     this._fit();
     const detail = { supported: [...rig.supported], missing: [...rig.missing] };
@@ -181,15 +183,10 @@ export class AumotionAvatarElement extends HTMLElement {
     return detail;
   }
 
-  /** The avatar's glTF bytes (for the exporter). */
+  /** The avatar's glTF bytes (for the exporter), as the rig read them. */
   async avatarBytes() {
-    const s = this._avatarSource;
-    if (s instanceof Uint8Array) return s;
-    if (s instanceof ArrayBuffer) return new Uint8Array(s);
-    if (s && typeof s.arrayBuffer === 'function') return new Uint8Array(await s.arrayBuffer());
-    const res = await fetch(String(s));
-    if (!res.ok) throw new Error(`aumotion: cannot download the avatar (HTTP ${res.status})`);
-    return new Uint8Array(await res.arrayBuffer());
+    if (!this.rig?.sourceBytes) throw new Error('aumotion: no avatar is loaded');
+    return this.rig.sourceBytes;
   }
 
   /**
@@ -215,50 +212,66 @@ export class AumotionAvatarElement extends HTMLElement {
     return this._startCamera();
   }
 
-  async _startCamera() {
+  _startCamera() {
+    // One start at a time: a double click must not open two streams (the first would never stop).
+    this._cameraStart ??= this._openCamera().finally(() => { this._cameraStart = null; });
+    return this._cameraStart;
+  }
+
+  async _openCamera() {
     if (this.stream) return;
     if (!this.pipeline) throw this._fail('MODELS', 'The camera cannot start: the face models did not load (see the message above, then reload the page).');
     if (!navigator.mediaDevices?.getUserMedia) {
       throw this._fail('NO_CAMERA', 'This browser gives no camera access here (getUserMedia needs a secure https:// or localhost page).');
     }
+    const gen = ++this._liveGen;
+    let stream;
     try {
-      this.stream = await navigator.mediaDevices.getUserMedia({ video: { width: { ideal: 640 }, height: { ideal: 480 }, facingMode: 'user' }, audio: false });
+      stream = await navigator.mediaDevices.getUserMedia({ video: { width: { ideal: 640 }, height: { ideal: 480 }, facingMode: 'user' }, audio: false });
     } catch (err) {
       const why = err.name === 'NotAllowedError' ? 'permission to use the camera was denied' : err.name === 'NotFoundError' || err.name === 'OverconstrainedError' ? 'no camera was found' : err.name === 'NotReadableError' ? 'the camera is in use by another application' : err.message;
       throw this._fail(err.name === 'NotAllowedError' ? 'CAMERA_DENIED' : 'NO_CAMERA', `The camera could not start: ${why}.`);
     }
+    if (gen !== this._liveGen) { // stopCamera() was called while the browser was asking
+      for (const track of stream.getTracks()) track.stop();
+      return;
+    }
+    this.stream = stream;
     this._hideMessage();
-    this.video.srcObject = this.stream;
+    this.video.srcObject = stream;
     await this.video.play();
-    this.pipeline.reset();
+    if (!this.pipeline.videoRunning) this.pipeline.reset(); // a video in progress keeps its tracker state
     this._gaps.reset();
-    this._scheduleLive();
+    this._scheduleLive(gen);
   }
 
   stopCamera() {
+    this._liveGen++; // ends the live loop; a frame still in flight is dropped when it returns
+    if (this._liveCallback != null) this.video.cancelVideoFrameCallback?.(this._liveCallback);
+    this._liveCallback = null;
     for (const track of this.stream?.getTracks() ?? []) track.stop();
     this.stream = null;
     this.video.srcObject = null;
   }
 
-  _scheduleLive() {
-    if (!this.stream) return;
-    if (this.video.requestVideoFrameCallback) this.video.requestVideoFrameCallback((now) => this._liveFrame(now));
-    else requestAnimationFrame((now) => this._liveFrame(now));
+  _scheduleLive(gen) {
+    if (!this.stream || gen !== this._liveGen) return;
+    if (this.video.requestVideoFrameCallback) this._liveCallback = this.video.requestVideoFrameCallback((now) => this._liveFrame(gen, now));
+    else requestAnimationFrame((now) => this._liveFrame(gen, now));
   }
 
-  async _liveFrame(timeMs) {
+  async _liveFrame(gen, timeMs) {
     // One frame in flight at most: a new camera frame while the worker is busy is skipped, so the
     // avatar lags by at most one frame instead of queuing.
-    if (this.stream && this.pipeline && !this.pipeline.busy && !this.pipeline.videoRunning && this.video.readyState >= 2) {
+    if (gen === this._liveGen && this.pipeline && !this.pipeline.busy && !this.pipeline.videoRunning && this.video.readyState >= 2) {
       try {
         const result = await this.pipeline.process(this.video, timeMs);
-        this._showLive(result, timeMs);
+        if (gen === this._liveGen) this._showLive(result, timeMs);
       } catch (err) {
-        this._fail('PIPELINE', err.message);
+        if (gen === this._liveGen) this._fail('PIPELINE', err.message);
       }
     }
-    this._scheduleLive();
+    this._scheduleLive(gen);
   }
 
   _showLive(result, timeMs) {
@@ -354,13 +367,15 @@ export class AumotionAvatarElement extends HTMLElement {
     return result;
   }
 
-  _fillRecording({ curves, frames }) {
+  _fillRecording({ curves, frames, source }) {
+    // The same gap rule as the .glb export (faceGaps.js): a frame without AUs or without a solved
+    // pose holds, then eases, that part.
     const light = [];
     for (let i = 0; i < frames; i++) {
       const face = curves.face[i] === 1;
-      light.push({ time: curves.time[i] / 1000, face, aus: face ? curves.aus.subarray(i * AU_COUNT, (i + 1) * AU_COUNT) : null, pose: face ? { quaternion: curves.quaternion.subarray(i * 4, i * 4 + 4) } : null });
+      light.push({ time: curves.time[i] / 1000, face: face || curves.pose[i] === 1, aus: face ? curves.aus.subarray(i * AU_COUNT, (i + 1) * AU_COUNT) : null, pose: curves.pose[i] ? { quaternion: curves.quaternion.subarray(i * 4, i * 4 + 4) } : null });
     }
-    return fillFaceGaps(light);
+    return fillFaceGaps(light, { fps: source.fps });
   }
 
   /**

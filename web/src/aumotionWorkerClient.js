@@ -114,6 +114,7 @@ export class AumotionWorker {
     if (onFrame) this._frames.set(id, onFrame);
     const abort = () => this._worker.postMessage({ id: 0, type: 'cancel', target: id });
     signal?.addEventListener('abort', abort, { once: true });
+    if (signal?.aborted) abort();
     try {
       return await promise;
     } finally {
@@ -151,7 +152,7 @@ class InThreadWorker {
   }
 
   postMessage(data) { this._dispatch.then((dispatch) => dispatch(data)); }
-  terminate() {}
+  terminate() { this.postMessage({ id: 0, type: 'dispose' }); } // frees the tracker and the ORT session
 }
 
 async function start(worker, options) {

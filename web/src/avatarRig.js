@@ -66,7 +66,9 @@ export async function loadAvatar(source, { maxBytes = DEFAULT_MAX_AVATAR_BYTES, 
   }
   const scene = gltf.scene ?? gltf.scenes?.[0];
   if (!scene) throw fail('NO_MESH', `${label} has no scene, so there is no avatar to show.`);
-  return new AvatarRig(scene, { mirror, label });
+  const rig = new AvatarRig(scene, { mirror, label });
+  rig.sourceBytes = bytes; // the file as read (within maxBytes), for exporters: no second download
+  return rig;
 }
 
 async function readSource(source, maxBytes) {
@@ -207,6 +209,8 @@ export class AvatarRig {
    * @throws {AvatarError} NO_MESH, NO_MORPH_TARGETS
    */
   constructor(scene, { mirror = false, label = 'The avatar' } = {}) {
+    /** @type {Uint8Array|null} the glTF bytes loadAvatar read (null when built from a scene) */
+    this.sourceBytes = null;
     /** The root to add to a three.js scene (move/scale it freely; the pose is applied inside it). */
     this.object3d = new Group();
     this.object3d.name = 'aumotion-avatar';

@@ -4,7 +4,7 @@
 import { AU_COUNT, AU_NAMES } from './auNames.js';
 import { TRACK_SCHEMA_VERSION, trackFrameJSON } from './trackSchema.js';
 
-const ROW = { face: 0, confidence: 1, time: 2, box: 3, aus: 7, quaternion: 31, yawPitchRoll: 35, translation: 38, poseOk: 41, hasAus: 42, landmarks: 43 };
+const ROW = { face: 0, confidence: 1, box: 3, aus: 7, quaternion: 31, yawPitchRoll: 35, translation: 38, poseOk: 41, hasAus: 42, landmarks: 43 };
 const ROW_SIZE = ROW.landmarks + 136;
 
 export class TrackRecording {
@@ -13,20 +13,23 @@ export class TrackRecording {
     this.source = { ...source };
     this.length = 0;
     this._rows = new Float32Array(ROW_SIZE * 256);
+    this._times = new Float64Array(256); // ms; float32 would round an hour's times by up to 0.1 ms
   }
 
   /** Appends one pipeline frame (the reused object from Aumotion.process). */
   push(frame) {
-    if ((this.length + 1) * ROW_SIZE > this._rows.length) {
-      const grown = new Float32Array(this._rows.length * 2);
-      grown.set(this._rows);
-      this._rows = grown;
+    if (this.length === this._times.length) {
+      const rows = new Float32Array(this._rows.length * 2), times = new Float64Array(this._times.length * 2);
+      rows.set(this._rows);
+      times.set(this._times);
+      this._rows = rows;
+      this._times = times;
     }
     const r = this._rows.subarray(this.length * ROW_SIZE, (this.length + 1) * ROW_SIZE);
     r.fill(0);
     r[ROW.face] = frame.face ? 1 : 0;
     r[ROW.confidence] = frame.confidence;
-    r[ROW.time] = frame.time;
+    this._times[this.length] = frame.time;
     if (frame.face) {
       r.set(frame.box, ROW.box);
       r.set(frame.landmarks, ROW.landmarks);
@@ -43,7 +46,7 @@ export class TrackRecording {
   frame(i) {
     const r = this._rows.subarray(i * ROW_SIZE, (i + 1) * ROW_SIZE);
     return trackFrameJSON(i, {
-      time: r[ROW.time], face: r[ROW.face] > 0, confidence: r[ROW.confidence],
+      time: this._times[i], face: r[ROW.face] > 0, confidence: r[ROW.confidence],
       box: r.subarray(ROW.box, ROW.box + 4), landmarks: r.subarray(ROW.landmarks, ROW.landmarks + 136),
       pose: { quaternion: r.subarray(ROW.quaternion, ROW.quaternion + 4), yawPitchRoll: r.subarray(ROW.yawPitchRoll, ROW.yawPitchRoll + 3), translation: r.subarray(ROW.translation, ROW.translation + 3), ok: r[ROW.poseOk] > 0 },
       aus: r[ROW.hasAus] > 0 ? r.subarray(ROW.aus, ROW.aus + AU_COUNT) : null,
@@ -55,14 +58,17 @@ export class TrackRecording {
     for (let i = 0; i < this.length; i++) yield this.frame(i);
   }
 
-  /** Compact curves for plots and playback: aus (n x 24), yawPitchRoll (n x 3), quaternion (n x 4), face (n), time ms (n). */
+  /**
+   * Compact curves for plots and playback: aus (n x 24), yawPitchRoll (n x 3), quaternion (n x 4),
+   * face (n: a face with AUs), pose (n: a solved head pose), time ms (n).
+   */
   curves() {
     const n = this.length;
-    const out = { aus: new Float32Array(n * AU_COUNT), yawPitchRoll: new Float32Array(n * 3), quaternion: new Float32Array(n * 4), face: new Uint8Array(n), time: new Float64Array(n) };
+    const out = { aus: new Float32Array(n * AU_COUNT), yawPitchRoll: new Float32Array(n * 3), quaternion: new Float32Array(n * 4), face: new Uint8Array(n), pose: new Uint8Array(n), time: this._times.slice(0, n) };
     for (let i = 0; i < n; i++) {
       const r = this._rows.subarray(i * ROW_SIZE, (i + 1) * ROW_SIZE);
       out.face[i] = r[ROW.face] > 0 && r[ROW.hasAus] > 0 ? 1 : 0;
-      out.time[i] = r[ROW.time];
+      out.pose[i] = r[ROW.face] > 0 && r[ROW.poseOk] > 0 ? 1 : 0;
       out.aus.set(r.subarray(ROW.aus, ROW.aus + AU_COUNT), i * AU_COUNT);
       out.yawPitchRoll.set(r.subarray(ROW.yawPitchRoll, ROW.yawPitchRoll + 3), i * 3);
       out.quaternion.set(r[ROW.poseOk] > 0 ? r.subarray(ROW.quaternion, ROW.quaternion + 4) : [0, 0, 0, 1], i * 4);

@@ -146,6 +146,7 @@ async function processVideo(file) {
   showError('');
   if (avatar.stream) $('stop').click();
   controller = new AbortController();
+  $('start').disabled = true; // one job at a time: live tracking waits for the video
   $('progress').hidden = false;
   $('result').hidden = true;
   const started = performance.now();
@@ -165,6 +166,7 @@ async function processVideo(file) {
   } finally {
     controller = null;
     $('progress').hidden = true;
+    $('start').disabled = Boolean(avatar.stream);
   }
 }
 

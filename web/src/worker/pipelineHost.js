@@ -19,6 +19,7 @@ export function createPipelineHost(post) {
   const reader = new PixelReader();
   let recording = null;
   const cancelled = new Set();
+  let running = null; // the id of the video being processed
 
   const handlers = {
     async init({ options }) {
@@ -30,8 +31,7 @@ export function createPipelineHost(post) {
       try {
         const w = image.displayWidth ?? image.width, h = image.displayHeight ?? image.height;
         const pixels = reader.read(image, w, h);
-        const frame = await pipeline.process(pixels.data, w, h, time);
-        return { ...summarize(frame), width: w, height: h };
+        return summarize(await pipeline.process(pixels.data, w, h, time), w, h);
       } finally {
         image.close?.();
       }
@@ -44,18 +44,20 @@ export function createPipelineHost(post) {
     async video({ id, file, frames: postFrames = false }) {
       const video = await openVideoFile(file);
       pipeline.reset();
-      recording = new TrackRecording({ file: file.name ?? 'video', width: video.width, height: video.height, fps: video.fps, frames: video.frameCount });
+      // Built aside: the last finished video stays the one to download until this one finishes.
+      const rec = new TrackRecording({ file: file.name ?? 'video', width: video.width, height: video.height, fps: video.fps, frames: video.frameCount });
       const started = performance.now();
       let lastPost = 0, latest = null;
+      running = id;
       try {
         for await (const { sample, index, time } of video.frames()) {
           try {
             if (cancelled.has(id)) break;
             const pixels = reader.read(sample, video.width, video.height);
             const frame = await pipeline.process(pixels.data, video.width, video.height, time);
-            recording.push(frame);
-            if (postFrames) post({ type: 'frame', id, frame: summarize(frame) });
-            else if (performance.now() - lastPost > 100) latest = summarize(frame);
+            rec.push(frame);
+            if (postFrames) post({ type: 'frame', id, frame: summarize(frame, video.width, video.height) });
+            else if (performance.now() - lastPost > 100) latest = summarize(frame, video.width, video.height);
           } finally {
             sample.close();
           }
@@ -66,14 +68,22 @@ export function createPipelineHost(post) {
           }
         }
       } finally {
+        running = null;
         video.close();
         pipeline.reset();
       }
-      if (cancelled.delete(id)) return { cancelled: true, frames: recording.length };
-      return { cancelled: false, source: recording.source, frames: recording.length, seconds: (performance.now() - started) / 1000, curves: recording.curves() };
+      if (cancelled.delete(id)) return { cancelled: true, frames: rec.length };
+      recording = rec;
+      return { cancelled: false, source: rec.source, frames: rec.length, seconds: (performance.now() - started) / 1000, curves: rec.curves() };
     },
 
-    cancel({ target }) { cancelled.add(target); },
+    cancel({ target }) { if (target === running) cancelled.add(target); }, // a late cancel is a no-op
+
+    async dispose() {
+      await pipeline.dispose();
+      pipeline = null;
+      recording = null;
+    },
 
     /**
      * Downloads of the last processed video as a Blob: 'json' (the `aumotion track` document), 'csv',
@@ -93,14 +103,14 @@ export function createPipelineHost(post) {
   };
 
   /** What the page needs of a frame: the JSON schema frame (with `aus`), plus per-stage ms. */
-  function summarize(frame) {
+  function summarize(frame, width, height) {
     return {
       index: frame.index, time: frame.time, face: frame.face, mode: frame.mode, confidence: frame.confidence,
       box: frame.face ? Array.from(frame.box) : null,
       landmarks: frame.face ? Float32Array.from(frame.landmarks) : null,
       aus: frame.aus ? Float32Array.from(frame.aus) : null,
       pose: frame.face && frame.pose.ok ? { quaternion: Array.from(frame.pose.quaternion), yawPitchRoll: Array.from(frame.pose.yawPitchRoll), translation: Array.from(frame.pose.translation), ok: true } : null,
-      ms: { ...frame.ms },
+      ms: { ...frame.ms }, width, height,
     };
   }
 
