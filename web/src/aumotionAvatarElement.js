@@ -69,6 +69,7 @@ export class AumotionAvatarElement extends HTMLElement {
     this.recording = null;
     this._gaps = new FaceGapFiller();
     this._liveGen = 0;
+    this._avatarRequest = 0;
     this._liveCallback = null;
     this._cameraStart = null;
     this._filledPose = { quaternion: null, ok: true };
@@ -167,12 +168,17 @@ export class AumotionAvatarElement extends HTMLElement {
    */
   async setAvatar(source) {
     this._hideMessage();
+    const request = ++this._avatarRequest; // the last avatar asked for wins, not the last to load
     let rig;
     try {
       rig = await loadAvatar(source, { mirror: this.mirror });
     } catch (err) {
-      this._fail(err.code ?? 'AVATAR', err.message);
+      if (request === this._avatarRequest) this._fail(err.code ?? 'AVATAR', err.message);
       throw err;
+    }
+    if (request !== this._avatarRequest) {
+      rig.dispose();
+      return { supported: [...rig.supported], missing: [...rig.missing], superseded: true };
     }
     if (this.rig) { this._scene?.remove(this.rig.object3d); this.rig.dispose(); }
     this.rig = rig;

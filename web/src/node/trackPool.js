@@ -66,7 +66,12 @@ export async function trackFiles(inputs, { jobs = 1, csv = false, onDone, onProg
       current = -1;
       resolve(next < inputs.length ? startWorker() : undefined); // a fresh worker for the rest
     });
-    worker.on('exit', () => resolve());
+    worker.on('exit', () => {
+      // An exit without an 'error' (e.g. out of memory) must not drop the input it was working on.
+      if (current >= 0) onDone(current, { error: { message: `${inputs[current]}: the tracking worker stopped`, code: 'WORKER' } });
+      current = -1;
+      resolve();
+    });
   });
   try {
     await Promise.all(Array.from({ length: jobs }, startWorker));
