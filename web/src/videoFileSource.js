@@ -6,7 +6,7 @@
 //   const video = await openVideoFile(file);          // { width, height, fps, frameCount, duration }
 //   for await (const { sample, index, time } of video.frames()) { ...; sample.close(); }
 import { ALL_FORMATS, BlobSource, Input, VideoSampleSink } from 'mediabunny';
-import { MediaError } from './mediaError.js';
+import { MediaError, looksLikeMp4, looksLikeText } from './mediaError.js';
 
 /** Largest file accepted (a 10-minute 1080p clip is well below). */
 export const MAX_VIDEO_BYTES = 4 * 1024 ** 3;
@@ -26,10 +26,10 @@ export async function openVideoFile(file) {
     track = await input.getPrimaryVideoTrack();
   } catch (err) {
     const head = new Uint8Array(await file.slice(0, 512).arrayBuffer());
-    if (String.fromCharCode(...head.subarray(4, 8)) === 'ftyp' && /moov/i.test(err.message)) {
+    if (looksLikeMp4(head) && /moov/i.test(err.message)) {
       throw new MediaError(`${name} is truncated or incomplete: its index (the MP4 "moov" box) is missing, e.g. because the recording or the download was interrupted.`, 'TRUNCATED');
     }
-    if (isText(head)) throw new MediaError(`${name} is not a video: the file contains text.`, 'NOT_MEDIA');
+    if (looksLikeText(head)) throw new MediaError(`${name} is not a video: the file contains text.`, 'NOT_MEDIA');
     throw new MediaError(`${name} is not a video this page can read (${err.message}).`, 'NOT_MEDIA');
   }
   if (!track) {
@@ -80,9 +80,3 @@ export async function openVideoFile(file) {
   };
 }
 
-/** Whether the first bytes of a file look like text (UTF-8 without control characters). */
-function isText(bytes) {
-  if (!bytes.length) return false;
-  const text = new TextDecoder().decode(bytes).slice(0, bytes.length >= 512 ? -3 : undefined); // a character cut at the end is fine
-  return !text.includes('\ufffd') && !/[\x00-\x08\x0e-\x1f\x7f]/.test(text);
-}

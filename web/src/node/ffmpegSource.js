@@ -2,7 +2,7 @@
 // Frames are streamed (one frame of memory at a time), so long videos stay bounded.
 import { spawn, spawnSync } from 'node:child_process';
 import { closeSync, openSync, readSync, statSync } from 'node:fs';
-import { MediaError } from '../mediaError.js';
+import { MediaError, looksLikeMp4, looksLikeText } from '../mediaError.js';
 
 export { MediaError };
 
@@ -59,16 +59,11 @@ function unreadable(path, stderr) {
   let bytes = Buffer.alloc(0);
   try { bytes = head(path); } catch { /* unreadable: ffprobe's reason below */ }
   const reason = ffmpegReason(stderr);
-  if (bytes.length >= 8 && bytes.toString('latin1', 4, 8) === 'ftyp' && /moov atom not found/i.test(stderr)) {
+  if (looksLikeMp4(bytes) && /moov atom not found/i.test(stderr)) {
     return new MediaError(`${path}: the MP4/MOV file is truncated or incomplete: its index (the moov atom) is missing, e.g. because the recording or the download was interrupted`, 'TRUNCATED');
   }
-  if (bytes.length && isText(bytes)) return new MediaError(`${path}: not a readable image or video: the file contains text`, 'NOT_MEDIA');
+  if (looksLikeText(bytes)) return new MediaError(`${path}: not a readable image or video: the file contains text`, 'NOT_MEDIA');
   return new MediaError(`${path}: not a readable image or video (${reason || 'unknown format'})`, 'NOT_MEDIA');
-}
-
-function isText(bytes) {
-  const text = bytes.toString('utf8').slice(0, bytes.length >= 512 ? -3 : undefined); // a character cut at the end is fine
-  return !text.includes('\ufffd') && !/[\x00-\x08\x0e-\x1f\x7f]/.test(text);
 }
 
 /** ffmpeg's first error line without the "[h264 @ 0x55...] " context prefix. */
