@@ -12,10 +12,10 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawnSync } from 'node:child_process';
-import { existsSync, mkdtempSync, readFileSync, rmSync, truncateSync, writeFileSync } from 'node:fs';
+import { existsSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { tinyGlb } from './helpers/gltf.js';
+import { tinyGlb, writeTestAvatars } from './helpers/gltf.js';
 import { ROOT, SKIP_FFMPEG, samplePhoto, warpFrame } from './helpers/fixtures.js';
 import { createFaceTracker, solveHeadPose } from '../web/src/faceTracker.js';
 import { createAumotion } from '../web/src/pipeline.js';
@@ -281,12 +281,7 @@ test('CLI export: a bad avatar or a video without a face exits 1 with one line, 
     faceClip(p('face.mp4'), { n: 6 });
     ffmpeg('-f', 'lavfi', '-i', 'testsrc=size=320x240:rate=10:duration=1', '-pix_fmt', 'yuv420p', p('noface.mp4'));
     writeFileSync(p('not-a-glb.txt'), 'a text file, not an avatar');
-    writeFileSync(p('no-morphs.glb'), await tinyGlb());
-    const good = await tinyGlb(['jawOpen', 'eyeBlinkLeft', 'eyeBlinkRight']);
-    writeFileSync(p('own.glb'), good);
-    writeFileSync(p('truncated.glb'), good.subarray(0, good.length >> 1));
-    writeFileSync(p('huge.glb'), '');
-    truncateSync(p('huge.glb'), MAX_AVATAR_BYTES + 1024 * 1024); // sparse: 65 MiB of zeros on disk for free
+    const good = await writeTestAvatars(dir, MAX_AVATAR_BYTES + 1024 * 1024); // huge.glb: just over the limit
     const cases = [
       ['not-a-glb.txt', /not-a-glb\.txt: NOT_GLTF: the avatar is not a glTF file/],
       ['no-morphs.glb', /no-morphs\.glb: NO_MORPH_TARGETS: the avatar has none of the 24 ARKit-style morph targets/],

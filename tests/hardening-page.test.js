@@ -14,10 +14,10 @@
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawnSync } from 'node:child_process';
-import { mkdtempSync, readFileSync, readdirSync, rmSync, truncateSync, writeFileSync } from 'node:fs';
+import { mkdtempSync, readFileSync, readdirSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { tinyGlb } from './helpers/gltf.js';
+import { writeTestAvatars } from './helpers/gltf.js';
 import { ROOT, SKIP_FFMPEG, samplePhoto, warpFrame } from './helpers/fixtures.js';
 import { SKIP_CHROMIUM, launchChromium, serveRepo } from './helpers/browser.js';
 
@@ -65,12 +65,7 @@ async function makeFiles(dir) {
   ffmpeg([...raw(1, 1), '-c:v', 'libvpx-vp9', '-pix_fmt', 'yuv420p', p('one-pixel.webm')], Buffer.alloc(12, 100));
   ffmpeg(['-loop', '1', '-framerate', '10', '-i', samplePhoto(6).path, '-t', '0.3', '-vf', 'scale=3840:-2,crop=3840:2160:0:0', '-pix_fmt', 'yuv420p', p('4k.mp4')]);
   writeFileSync(p('not-a-glb.glb'), 'this is not a 3D model');
-  writeFileSync(p('no-morphs.glb'), await tinyGlb());
-  const own = await tinyGlb(['jawOpen', 'eyeBlinkLeft', 'eyeBlinkRight']);
-  writeFileSync(p('own.glb'), own);
-  writeFileSync(p('truncated.glb'), own.subarray(0, own.length >> 1));
-  writeFileSync(p('huge.glb'), '');
-  truncateSync(p('huge.glb'), 65 * MiB); // zeros, sparse: over the rig's 64 MiB default
+  await writeTestAvatars(dir, 65 * MiB); // huge.glb: over the rig's 64 MiB default
   return p;
 }
 

@@ -30,3 +30,20 @@ export async function tinyGlb(targets = []) {
   doc.createScene().addChild(doc.createNode('Head').setMesh(mesh));
   return new WebIO().writeBinary(doc);
 }
+
+/**
+ * The avatar files the hardening tests feed the CLI and the page, written into `dir`: `own.glb`
+ * (3 of our AUs), `no-morphs.glb`, `truncated.glb` (its first half) and `huge.glb` (`hugeBytes`
+ * of zeros, sparse on disk).
+ */
+export async function writeTestAvatars(dir, hugeBytes) {
+  const { writeFileSync, truncateSync } = await import('node:fs');
+  const { join } = await import('node:path');
+  const own = await tinyGlb(['jawOpen', 'eyeBlinkLeft', 'eyeBlinkRight']);
+  writeFileSync(join(dir, 'own.glb'), own);
+  writeFileSync(join(dir, 'no-morphs.glb'), await tinyGlb());
+  writeFileSync(join(dir, 'truncated.glb'), own.subarray(0, own.length >> 1));
+  writeFileSync(join(dir, 'huge.glb'), '');
+  truncateSync(join(dir, 'huge.glb'), hugeBytes);
+  return own;
+}
