@@ -9,7 +9,10 @@
 // move the avatar's own left (the viewer's right) and the other side in mirror mode, and the head
 // pose turns the documented way. Contact sheets go to tests/output/avatar-contact-<name>.png (the
 // renders), avatar-diff-<name>.png (|AU - neutral| x4, the expected region outlined in red) and
-// avatar-pose-<name>.png (rest, yaw, mirrored yaw, pitch, roll, mirrored roll).
+// avatar-pose-<name>.png (rest, yaw, mirrored yaw, pitch, roll, mirrored roll). For the default
+// avatar, cheekPuff, noseSneer, jawForward, jawLeft/Right and mouthFrown are also checked at 0.5 and
+// 1.0 on its morphed vertices (each moves its face region the named way, linearly) and in the render;
+// their contact sheet (front and left profile) is avatar-au-strength-aumotion-head.png.
 import { test, describe, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { existsSync, mkdirSync, readFileSync, writeFileSync } from 'node:fs';
@@ -338,6 +341,156 @@ function horizontalShift(a, b, size, r, maxShift = 12) {
   return best;
 }
 
+// ---------------------------------------------------------------------------------------------
+// Where the default avatar's targets move its skin: the page's morphed vertices (metres, root frame).
+
+// Regions of the default avatar's face at rest, measured on its MakeHuman mesh: boxes relative to
+// the nose tip in face widths (u = faceBox width, 138 mm); +x its own left, +y up, +z toward the
+// viewer. Paired regions are boxes in |x|, measured on each side apart.
+const FACE_REGIONS = {
+  cheek: { paired: true, x: [0.30, 0.45], y: [-0.25, 0], z: [-0.5, 0] },           // beside the mouth, below the cheekbone
+  mouthCorner: { paired: true, x: [0.16, 0.24], y: [-0.24, -0.16], z: [-0.3, 0] },
+  noseWing: { paired: true, x: [0.11, 0.25], y: [-0.1, 0.15], z: [-0.3, 0] },     // the alae and the nose's side walls
+  glabella: { x: [-0.07, 0.07], y: [0.35, 0.5], z: [-0.3, 0] },                    // between the brows
+  chin: { x: [-0.12, 0.12], y: [-0.62, -0.42], z: [-0.35, 0] },
+};
+
+// What each AU must do to those regions at weight 1 (mm): d.<region>.<left|right|mid> = the mean
+// displacement {x, y, z} there. `size` is the one number that must scale with the weight.
+const len = (v) => Math.hypot(v.x, v.y, v.z);
+const outward = (d) => Math.min(d.left.x, -d.right.x);
+const TARGET_SHAPES = {
+  cheekPuff: {
+    size: (d) => Math.min(d.cheek.left.z, d.cheek.right.z),
+    expect: (d) => ({
+      'both cheeks bulge forward (+z) by 2 mm or more': d.cheek.left.z > 2 && d.cheek.right.z > 2,
+      'and outward (+|x|)': outward(d.cheek) > 0.3,
+      'the mouth corners move less than the cheeks': len(d.mouthCorner.left) < 0.7 * len(d.cheek.left) && len(d.mouthCorner.right) < 0.7 * len(d.cheek.right),
+    }),
+  },
+  noseSneer: {
+    size: (d) => Math.min(d.noseWing.left.y, d.noseWing.right.y),
+    expect: (d) => ({
+      'both nose wings rise (+y) by 1 mm or more': d.noseWing.left.y > 1 && d.noseWing.right.y > 1,
+      'the nose shortens (wings up, glabella down): it wrinkles': d.glabella.mid.y < 0 && d.noseWing.left.y - d.glabella.mid.y > 2,
+    }),
+  },
+  jawForward: {
+    size: (d) => d.chin.mid.z,
+    expect: (d) => ({
+      'the chin moves forward (+z) by 3 mm or more': d.chin.mid.z > 3,
+      'and not sideways': Math.abs(d.chin.mid.x) < 0.1 * d.chin.mid.z,
+    }),
+  },
+  jawLeft: {
+    size: (d) => d.chin.mid.x,
+    expect: (d) => ({
+      'the chin moves to the avatar\'s own left (+x) by 3 mm or more': d.chin.mid.x > 3,
+      'more sideways than forward': d.chin.mid.x > Math.abs(d.chin.mid.z),
+    }),
+  },
+  jawRight: {
+    size: (d) => -d.chin.mid.x,
+    expect: (d) => ({
+      'the chin moves to the avatar\'s own right (-x) by 3 mm or more': d.chin.mid.x < -3,
+      'more sideways than forward': -d.chin.mid.x > Math.abs(d.chin.mid.z),
+    }),
+  },
+  mouthFrown: {
+    size: (d) => -Math.max(d.mouthCorner.left.y, d.mouthCorner.right.y),
+    expect: (d) => ({
+      'both mouth corners go down (-y) by 2 mm or more': d.mouthCorner.left.y < -2 && d.mouthCorner.right.y < -2,
+      'the chin stays': len(d.chin.mid) < 0.3 * -d.mouthCorner.left.y,
+    }),
+  },
+};
+
+/** The page's morphed vertices of the skin primitive (Float32Array xyz). */
+async function skinVertices(page, aus) {
+  const meshes = await page.evaluate((a) => window.avatar.vertices({ aus: a }), aus);
+  const b = Buffer.from(meshes.find((m) => m.material === 'skin').positions, 'base64');
+  return new Float32Array(b.buffer, b.byteOffset, b.length / 4);
+}
+
+/** FACE_REGIONS as vertex indices of the rest skin: { left, right } or { mid } per region. */
+function faceRegions(rest, u) {
+  let tip = 0;
+  for (let i = 2; i < rest.length; i += 3) if (rest[i] > rest[tip * 3 + 2]) tip = (i - 2) / 3;
+  const [nx, ny, nz] = rest.subarray(tip * 3, tip * 3 + 3);
+  const inside = (v, [a, b]) => v >= a && v <= b;
+  const out = {};
+  for (const [name, r] of Object.entries(FACE_REGIONS)) {
+    const sides = r.paired ? { left: [], right: [] } : { mid: [] };
+    for (let i = 0; i < rest.length / 3; i++) {
+      const x = (rest[i * 3] - nx) / u, y = (rest[i * 3 + 1] - ny) / u, z = (rest[i * 3 + 2] - nz) / u;
+      if (!inside(r.paired ? Math.abs(x) : x, r.x) || !inside(y, r.y) || !inside(z, r.z)) continue;
+      (r.paired ? sides[x > 0 ? 'left' : 'right'] : sides.mid).push(i);
+    }
+    out[name] = sides;
+  }
+  return out;
+}
+
+/** The mean displacement (mm) of each region between the rest and the moved skin. */
+function regionShifts(regions, rest, moved) {
+  const mean = (idx) => {
+    const s = [0, 0, 0];
+    for (const i of idx) for (let c = 0; c < 3; c++) s[c] += moved[i * 3 + c] - rest[i * 3 + c];
+    const [x, y, z] = s.map((v) => (v / Math.max(1, idx.length)) * 1000);
+    return { x, y, z };
+  };
+  return Object.fromEntries(Object.entries(regions).map(([name, sides]) => [name, Object.fromEntries(Object.entries(sides).map(([k, idx]) => [k, mean(idx)]))]));
+}
+
+const STRENGTHS = [0.5, 1];
+const SIDE_VIEW = 90; // degrees the camera orbits toward the avatar's own left: its left profile
+
+/** Checks each TARGET_SHAPES AU on the skin at every strength: problems and one report row per AU. */
+async function targetShapeProblems(page, info) {
+  const u = info.faceBox[1][0] - info.faceBox[0][0];
+  const rest = await skinVertices(page, null);
+  const regions = faceRegions(rest, u);
+  const problems = [], rows = [];
+  for (const [name, sides] of Object.entries(regions)) {
+    for (const [side, idx] of Object.entries(sides)) if (idx.length < 10) problems.push(`face region ${name} (${side}) has ${idx.length} vertices: has the mesh changed?`);
+  }
+  for (const [id, shape] of Object.entries(TARGET_SHAPES)) {
+    const at = {};
+    for (const w of STRENGTHS) at[w] = regionShifts(regions, rest, await skinVertices(page, onehot(id, w)));
+    for (const [what, ok] of Object.entries(shape.expect(at[1]))) if (!ok) problems.push(`${id} at 1.0: ${what}`);
+    const ratio = shape.size(at[0.5]) / shape.size(at[1]);
+    if (!(ratio >= 0.4 && ratio <= 0.6)) problems.push(`${id}: at 0.5 it moves ${fmt(ratio)} of its displacement at 1.0 (linear: 0.5)`);
+    const moved = Object.entries(at[1]).flatMap(([name, sides]) => Object.entries(sides).filter(([, v]) => len(v) > 0.3)
+      .map(([side, v]) => `${name}${side === 'mid' ? '' : ` ${side}`} (${fmt(v.x, 1)}, ${fmt(v.y, 1)}, ${fmt(v.z, 1)})`));
+    rows.push(`#   ${id.padEnd(11)} ${fmt(shape.size(at[0.5]))} / ${fmt(shape.size(at[1]))} mm at 0.5 / 1.0 (ratio ${fmt(ratio)}); at 1.0 (x, y, z) mm: ${moved.join(', ')}`);
+  }
+  return { problems, rows };
+}
+
+/** The render of an AU at each strength changes its region of the face (front view), the jaw to its side. */
+function strengthRenderProblems(id, imgs, neutral, info) {
+  const problems = [], stats = STRENGTHS.map((w) => diffStats(imgs[w], neutral, info.size, regionOf(id, info), info.nose[0]));
+  stats.forEach((s, k) => {
+    const at = `${id} at ${STRENGTHS[k]}`;
+    if (!(s.share > 0.6)) problems.push(`${at}: only ${fmt(s.share * 100, 0)}% of the change is in its region`);
+    if (!SHIFTS.has(id) && !(s.right > 0.3 && s.right < 0.7)) problems.push(`${at}: ${fmt(s.right * 100, 0)}% of the change on the viewer's right (both sides expected)`);
+  });
+  const [half, full] = stats;
+  if (!(half.meanIn > 0.25 && half.meanIn < full.meanIn)) problems.push(`${id}: change in its region ${fmt(half.meanIn)} at 0.5, ${fmt(full.meanIn)} at 1.0 (expected visible, and less than at 1.0)`);
+  let row = `#   ${id.padEnd(11)} in-region ${fmt(half.meanIn)} / ${fmt(full.meanIn)}, share ${fmt(half.share)} / ${fmt(full.share)}, right ${fmt(half.right)} / ${fmt(full.right)}`;
+  if (SHIFTS.has(id)) {
+    const [dxHalf, dxFull] = STRENGTHS.map((w) => horizontalShift(imgs[w], neutral, info.size, jawRegion(id, info)));
+    const sign = sideOf(id) === 'left' ? 1 : -1; // puppet mode: the avatar's own left is the viewer's right
+    if (!(sign * dxHalf > 0 && sign * dxFull >= sign * dxHalf)) problems.push(`${id}: the lower face moves ${dxHalf} px at 0.5, ${dxFull} px at 1.0 (expected ${sign > 0 ? 'right' : 'left'} on screen, more at 1.0)`);
+    row += `, lower face shifts ${dxHalf} / ${dxFull} px`;
+  }
+  return { problems, row };
+}
+
+/** Where the jaw's sideways shift is measured: the AU's region below the nostrils. */
+const jawRegion = (id, info) => ({ ...regionOf(id, info), y0: info.nose[1] + 0.15 * (info.face.x1 - info.face.x0) });
+const savePng = (file, dataUrl) => writeFileSync(join(OUT, file), Buffer.from(dataUrl.split(',')[1], 'base64'));
+
 const decode = (b64) => new Uint8Array(Buffer.from(b64, 'base64'));
 const onehot = (id, v = 1) => AU_NAMES.map((n) => (n === id ? v : 0));
 const fmt = (v, d = 2) => (Number.isFinite(v) ? v.toFixed(d) : String(v));
@@ -436,7 +589,7 @@ describe('avatar rig rendered in headless Chromium', { skip: SKIP_CHROMIUM }, ()
       console.log(`# ${avatar.name}: |AU(1.0) - neutral| (gray levels; face width ${fmt(u, 0)} px)\n${rows.join('\n')}`);
       const sheet = async (mode, file) => {
         const url = await page.evaluate((o) => window.avatar.sheet(o), { mode, rects, title: `${avatar.name}: ${mode === 'diff' ? '|AU = 1 - neutral| x4, expected region in red' : 'neutral and each AU at 1.0'} (puppet mode)` });
-        writeFileSync(join(OUT, file), Buffer.from(url.split(',')[1], 'base64'));
+        savePng(file, url);
       };
       await sheet('render', `avatar-contact-${avatar.name}.png`);
       await sheet('diff', `avatar-diff-${avatar.name}.png`);
@@ -458,7 +611,7 @@ describe('avatar rig rendered in headless Chromium', { skip: SKIP_CHROMIUM }, ()
         if (!(s.share > 0.6)) problems.push(`${id}: only ${fmt(s.share * 100, 0)}% of the change is in its region`);
         const side = sideOf(id);
         if (SHIFTS.has(id)) {
-          const dx = horizontalShift(imgs[id], neutral, info.size, { ...regionOf(id, info), y0: info.nose[1] + 0.15 * u });
+          const dx = horizontalShift(imgs[id], neutral, info.size, jawRegion(id, info));
           shifts[id] = dx;
           if (side === 'left' && !(dx > 0)) problems.push(`${id}: the lower face moves ${dx} px (expected toward the viewer's right, the avatar's own left)`);
           if (side === 'right' && !(dx < 0)) problems.push(`${id}: the lower face moves ${dx} px (expected toward the viewer's left)`);
@@ -486,7 +639,7 @@ describe('avatar rig rendered in headless Chromium', { skip: SKIP_CHROMIUM }, ()
         if (info.missing.includes(id)) continue;
         const img = await render({ aus: onehot(id), mirror: true });
         if (SHIFTS.has(id)) {
-          const dx = horizontalShift(img, neutral, info.size, { ...regionOf(id, info), y0: info.nose[1] + 0.15 * u });
+          const dx = horizontalShift(img, neutral, info.size, jawRegion(id, info));
           assert.ok(Math.sign(dx) === -Math.sign(shifts[id]) && dx !== 0, `${id} in mirror mode moves the jaw ${dx} px (puppet: ${shifts[id]} px)`);
           continue;
         }
@@ -519,7 +672,7 @@ describe('avatar rig rendered in headless Chromium', { skip: SKIP_CHROMIUM }, ()
       const roll = await poseAt([0, 0, 20]);
       const rollM = await poseAt([0, 0, 20], true);
       const poseSheet = await page.evaluate((title) => window.avatar.sheet({ columns: 6, title }), `${avatar.name}: head pose (degrees; yaw > 0 = turns to its own left)`);
-      writeFileSync(join(OUT, `avatar-pose-${avatar.name}.png`), Buffer.from(poseSheet.split(',')[1], 'base64'));
+      savePng(`avatar-pose-${avatar.name}.png`, poseSheet);
       const angle = (p) => Math.atan2(-(p.top[1] - p.nose[1]), p.top[0] - p.nose[0]) * 180 / Math.PI; // CCW, screen y down
       console.log(`# ${avatar.name} pose: yaw+20 nose dx ${fmt(dx(yawL), 1)} px (mirror ${fmt(dx(yawM), 1)}); pitch+15 nose dy ${fmt(dy(pitch), 1)} px; `
         + `roll+20 nose->top turns ${fmt(angle(roll) - angle(rest), 1)}° (mirror ${fmt(angle(rollM) - angle(rest), 1)}°)`);
@@ -538,4 +691,32 @@ describe('avatar rig rendered in headless Chromium', { skip: SKIP_CHROMIUM }, ()
     });
   }
 
+  // Issue 12: the AUs the model now learns from exact labels must read right on the default avatar at
+  // half and full strength: the skin moves where and the way each is named, linearly (vertices), and
+  // the render changes in the AU's region (pixels). Contact sheet: avatar-au-strength-aumotion-head.png.
+  test('aumotion-head: cheekPuff, noseSneer, jawForward, jawLeft/Right and mouthFrown move the right way at 0.5 and 1.0', async () => {
+    const avatar = AVATARS[0];
+    const info = await page.evaluate((u) => window.avatar.load(u), avatar.url);
+    assert.ok(info.ok, `${avatar.name}: ${info.code}: ${info.message}`);
+    const shapes = await targetShapeProblems(page, info);
+    console.log(`# ${avatar.name}: skin displacement per AU (mean over a face region; +x its own left)\n${shapes.rows.join('\n')}`);
+
+    const render = async (opts, keep) => decode((await page.evaluate((o) => window.avatar.render(o), { ...opts, keep })).rgba);
+    const ids = Object.keys(TARGET_SHAPES), front = {};
+    for (const view of [0, SIDE_VIEW]) {
+      for (const w of STRENGTHS) {
+        const neutral = await render({ view }, `${view ? 'side' : 'front'} neutral`);
+        if (view === 0) front.neutral = neutral;
+        for (const id of ids) {
+          const img = await render({ aus: onehot(id, w), view }, `${view ? 'side' : 'front'} ${id} ${w}`);
+          if (view === 0) (front[id] ??= {})[w] = img;
+        }
+      }
+    }
+    savePng(`avatar-au-strength-${avatar.name}.png`, await page.evaluate((o) => window.avatar.sheet(o), { columns: ids.length + 1, title: `${avatar.name}: rows front 0.5, front 1.0, left profile 0.5, left profile 1.0` }));
+    const renders = ids.map((id) => strengthRenderProblems(id, front[id], front.neutral, info));
+    console.log(`# ${avatar.name}: |AU - neutral| at 0.5 / 1.0, front view (gray levels)\n${renders.map((r) => r.row).join('\n')}`);
+    const problems = [...shapes.problems, ...renders.flatMap((r) => r.problems)];
+    assert.deepEqual(problems, [], `${avatar.name}:\n${problems.join('\n')}`);
+  });
 });

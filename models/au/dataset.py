@@ -16,3 +16,13 @@ def load_dataset():
         "clip": meta["clip"],
         "frame": meta["frame"],
     }
+
+
+def load_synth(which):
+    """The synthetic set (models/au/synth/build_synth_dataset.py): crops and exact labels, or None."""
+    from pathlib import Path
+    d = Path(__file__).resolve().parents[2] / ".cache" / "au" / "synth" / which
+    if not (d / "meta.npz").exists():
+        return None
+    meta = np.load(d / "meta.npz")
+    return {"crops": np.load(d / "crops.npy"), **{k: meta[k] for k in meta.files}}

@@ -1,8 +1,12 @@
 #!/usr/bin/env python3
-"""Renders models/MODEL_CARD_au24.md from models/au24.metrics.json (numbers are never hand-typed).
+"""Renders models/MODEL_CARD_au24.md from models/au24.metrics.json (numbers are never hand-typed),
+and, where they exist, models/au24.eval.json (models/au/evaluate.py: synthetic ramps, expression-photo
+AUROC, AU response on rendered avatars) and metrics' `label_sources` (AU -> what it was learned from).
 
     python3 models/au/model_card.py
+    python3 models/au/model_card.py --eval /tmp/x.eval.json --out /tmp/card.md   # a candidate's card, elsewhere
 """
+import argparse
 import json
 from pathlib import Path
 
@@ -10,11 +14,18 @@ ROOT = Path(__file__).resolve().parents[2]
 WEAK = ("cheekPuff", "eyeWideLeft", "eyeWideRight", "noseSneer", "jawForward", "jawLeft", "jawRight")
 
 
-def per_au_table(per_au):
-    rows = ["| AU | teacher std | ours std | MAE | Pearson r |", "|---|---|---|---|---|"]
+def learned_from(sources, name):
+    return ", ".join(sources.get(name, ["teacher"]))
+
+
+def per_au_table(per_au, sources=None):
+    """The validation metrics per AU; with `label_sources` in the metrics, what each AU was learned from."""
+    extra = " learned from |" if sources is not None else ""
+    rows = ["| AU | teacher std | ours std | MAE | Pearson r |" + extra, "|---|---|---|---|---|" + ("---|" if extra else "")]
     for name, m in per_au.items():
         r = f"{m['pearson_r']:.3f}" if "pearson_r" in m else "— (teacher std ≤ 0.05)"
-        rows.append(f"| {name} | {m['teacher_std']:.3f} | {m['pred_std']:.3f} | {m['mae']:.3f} | {r} |")
+        cell = f" {learned_from(sources, name)} |" if extra else ""
+        rows.append(f"| {name} | {m['teacher_std']:.3f} | {m['pred_std']:.3f} | {m['mae']:.3f} | {r} |{cell}")
     return "\n".join(rows)
 
 
@@ -26,11 +37,25 @@ def jitter_table(rows):
     return "\n".join(out)
 
 
-def weak_notes(per_au):
+def beyond_teacher_note(name, m, sources, ramps):
+    """An AU that has a label source besides the teacher: say which, and how it does on the ramps."""
+    note = (f"- **{name}**: the teacher's std on validation is {m['teacher_std']:.4f}; it is learned from: "
+            f"{learned_from(sources, name)}.")
+    s = (ramps or {}).get("per_au", {}).get(name)
+    if s and s.get("frames"):
+        verdict = "meets" if s["pass"] else "misses"
+        note += (f" On held-out synthetic ramps: r {ramp_r(s, 2)}, crosstalk {fmt(s['crosstalk'], 2)}"
+                 f" ({s['crosstalk_au'] or '—'}): it {verdict} the bar.")
+    return note
+
+
+def weak_notes(per_au, sources=None, ramps=None):
     notes = []
     for name in WEAK:
         m = per_au[name]
-        if m["teacher_std"] <= 0.01:
+        if any(src != "teacher" for src in (sources or {}).get(name, [])):
+            notes.append(beyond_teacher_note(name, m, sources, ramps))
+        elif m["teacher_std"] <= 0.01:
             notes.append(f"- **{name}**: the teacher never moves it (std {m['teacher_std']:.4f}), so there is nothing to "
                          f"distil. Our output is near-constant too (std {m['pred_std']:.4f}): it is **not learned**, and an avatar "
                          f"driven by it will not show it. A different label source is needed.")
@@ -64,12 +89,159 @@ on these same clips, from the {len(st['results']) - 1} tried, so this is a tuned
 """ + "\n".join(rows)
 
 
+def fmt(v, digits=3):
+    return "—" if v is None else f"{v:.{digits}f}"
+
+
+def signed(v):
+    return f"{round(v, 3) + 0.0:+.3f}"  # + 0.0: no "-0.000"
+
+
+def ramp_r(s, digits=3):
+    return "flat" if s["flat"] else fmt(s["r"], digits)
+
+
+def skipped(section):
+    """The eval section's skip reason as a card line, or None when it was measured."""
+    return f"Not measured: {section['skipped']}." if "skipped" in section else None
+
+
+def ramps_section(sec):
+    if skipped(sec):
+        return skipped(sec)
+    bar = sec["bar"]
+    rows = [f"Held-out synthetic identities ({sec['identities']}, {sec['frames']:,} frames; `{sec['source']}`), one AU "
+            "ramped 0 → 1 → 0 with every other AU at 0. r: Pearson between the set weight and the AU's output "
+            "(identities pooled; flat: the output's std < 0.005); out@1 / out@0: mean output at weight 1 and 0; crosstalk: "
+            f"the largest rise (out@1 − out@0) of any other AU. Bar: r ≥ {bar['r_min']} and crosstalk ≤ "
+            f"{bar['crosstalk_max']}. **{sec['passed']} of 24 pass.**", "",
+            "| AU | r | r, median per identity | out@1 | out@0 | crosstalk (AU) | pass |", "|---|---|---|---|---|---|---|"]
+    for name, s in sec["per_au"].items():
+        if not s["frames"]:
+            rows.append(f"| {name} | — | — | — | — | — | no ({s['why']}) |")
+            continue
+        rows.append(f"| {name} | {ramp_r(s)} | {fmt(s['r_identity_median'])} | {fmt(s['out_at_1'])} | {fmt(s['out_at_0'])} | "
+                    f"{fmt(s['crosstalk'])} ({s['crosstalk_au'] or '—'}) | {'yes' if s['pass'] else '**no**'} |")
+    return "\n".join(rows)
+
+
+def auroc_cell(d):
+    return f"{fmt(d['auroc'])} ({signed(d['mean_rise'])})"
+
+
+def auroc_section(sec):
+    if skipped(sec):
+        return skipped(sec)
+    rows = ["Each AU's output on the photos of an expression against the neutral photos (`faces/expressions`): AUROC, "
+            "and in brackets the mean rise over neutral. MediaPipe = the teacher's labels on the same photos. "
+            "\"val\" = identity groups held out of training; \"all\" includes the training photos, which the model was "
+            "fitted to (against the teacher). Interval: paired bootstrap of ours − MediaPipe.", "",
+            "| AU | vs neutral | photos | n (expression / neutral) | ours | MediaPipe | ours − MediaPipe, 95% |",
+            "|---|---|---|---|---|---|---|"]
+    for t in sec["tests"]:
+        for split in ("val", "all"):
+            d = t[split]
+            ci = d["ours_minus_mediapipe_ci95"]
+            ci = f"{ci[0]:+.2f} … {ci[1]:+.2f}" if ci else "—"
+            rows.append(f"| {t['au']} | {t['emotion']} | {split} | {d['n_emotion']} / {d['n_neutral']} | {auroc_cell(d['ours'])} | "
+                        f"{auroc_cell(d['mediapipe'])} | {ci} |")
+    return "\n".join(rows)
+
+
+def response_cells(d):
+    if not d:
+        return "— | — | — | —"
+    return f"{d['verdict']} | {fmt(d['r'], 2)} | {fmt(d['response'], 2)} | {fmt(d['crosstalk'], 2)} ({d['crosstalk_au'] or '—'})"
+
+
+def au_response_section(sec):
+    if skipped(sec):
+        return skipped(sec)
+    yes_rule = (sec.get("criteria") or {}).get("yes", "r ≥ 0.5 and response ≥ 0.10")
+    out = [f"`../shared/tools/au_response/run.sh` (rendered ARKit avatars, untextured, each AU ramped alone; `{sec['source']}`). "
+           f"Verdict yes = {yes_rule}. This measures whether an AU responds on a rendered head, not accuracy on people."]
+    for avatar, a in sec["avatars"].items():
+        counts = ", ".join(f"{s} {n}" for s, n in a["yes"].items())
+        out += ["", f"Avatar `{avatar}`: AUs that respond (yes of 24): {counts}.", "",
+                "| AU | ours | r | response | crosstalk (AU) | MediaPipe | r | response | crosstalk (AU) |",
+                "|---|---|---|---|---|---|---|---|---|"]
+        for name, e in a["per_au"].items():
+            out.append(f"| {name} | {response_cells(e.get('ours'))} | {response_cells(e.get('mediapipe'))} |")
+    return "\n".join(out)
+
+
+def no_regression_line(sec):
+    if skipped(sec):
+        return skipped(sec)
+    return (f"Against the teacher on the validation split ({sec['count']:,} crops), the same definition as above: "
+            f"loss {sec['loss_sum_sq']:.4f} over the 24 AUs, {sec['loss_sum_sq_moved']:.4f} over the "
+            f"{len(sec['moved_aus'])} AUs the teacher moves (std > 0.05).")
+
+
+def link(path):
+    """A repository path as seen from models/ (where the card is)."""
+    return path if Path(path).is_absolute() else f"../{path}"
+
+
+def clip_curves_line(sec):
+    if skipped(sec):
+        return skipped(sec)
+    return (f"Curves on the liveportrait driving clips (deliberate expressions), ours against MediaPipe for "
+            f"{', '.join(sec['aus'])}: [`{sec['plot']}`]({link(sec['plot'])}) shows {', '.join(sec['plotted_clips'])}; "
+            "per-clip maxima and 95th percentiles are in the eval JSON.")
+
+
+def eval_sections(ev, source):
+    """The card's sections from models/au24.eval.json (`source`); nothing at all while it is absent."""
+    if ev is None:
+        return ""
+    m = ev["model"]
+    return f"""## Per AU, measured one at a time and on expressions
+_Generated from `{source}`: `{ev['generated_by']}` on {ev['date']}, model `{m['path']}` (sha256 {m['sha256'][:12]}…)._
+
+{no_regression_line(ev['teacher_validation'])}
+
+### Synthetic one-AU ramps
+{ramps_section(ev['synthetic_ramps'])}
+
+### Expression photos: AUROC against neutral
+{auroc_section(ev['expression_auroc'])}
+
+### AU response on rendered avatars
+{au_response_section(ev['au_response'])}
+
+### Real clips
+{clip_curves_line(ev['clip_curves'])}
+
+"""
+
+
+EVAL_STEP = "python3 models/au/evaluate.py --au-response DIR   # per-AU tables; DIR from ../shared/tools/au_response/run.sh --out DIR\n"
+
+
+def repo_path(path):
+    path = Path(path).resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+
+
+def load_eval(path):
+    return json.loads(Path(path).read_text()) if Path(path).exists() else None
+
+
 def np_mean(xs):
     return sum(xs) / len(xs) if xs else float("nan")
 
 
 def main():
-    m = json.loads((ROOT / "models" / "au24.metrics.json").read_text())
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--metrics", default=str(ROOT / "models" / "au24.metrics.json"))
+    ap.add_argument("--eval", default=str(ROOT / "models" / "au24.eval.json"), help="models/au/evaluate.py's output (optional)")
+    ap.add_argument("--out", default=str(ROOT / "models" / "MODEL_CARD_au24.md"))
+    args = ap.parse_args()
+    m = json.loads(Path(args.metrics).read_text())
+    ev = load_eval(args.eval)
+    sources = m.get("label_sources")
+    ramps = ev["synthetic_ramps"] if ev else None
     v = m["validation"]
     src = "\n".join(f"| {k} | {s['count']} | {s['loss_sum_sq']:.3f} | {s['baseline']:.3f} |" for k, s in m["validation_by_source"].items())
     card = f"""# Model card: `au24.onnx` — 24 facial action units from an aligned face crop
@@ -107,10 +279,10 @@ The paper's loss is the mean over frames of Σ over the 24 AUs of (ŷ − y)², 
 
 Per AU:
 
-{per_au_table(v['per_au'])}
+{per_au_table(v['per_au'], sources)}
 
 ### AUs the teacher is known to be weak on
-{weak_notes(v['per_au'])}
+{weak_notes(v['per_au'], sources, ramps)}
 
 ### Stability (validation clips)
 The table gives the mean over consecutive frames of Σ over AUs of |Δ|, for our output and for the teacher's.
@@ -126,7 +298,7 @@ Raw model output, per clip (Python, float model, crops from the dataset):
 
 {stability_section()}
 
-## Int8 (the shipped default)
+{eval_sections(ev, repo_path(args.eval))}## Int8 (the shipped default)
 `models/au24.int8.onnx` is `python3 models/au/quantize.py`: static QDQ quantisation with per-channel
 int8 weights and uint8 activations, calibrated on 200 training crops. The runtime loads it by default.
 
@@ -148,13 +320,13 @@ python3 models/au/splits.py                # identity-disjoint split
 python3 models/au/train_au.py --epochs {m['epochs']}    # -> models/au24.onnx, metrics, test vectors
 python3 models/au/quantize.py              # -> models/au24.int8.onnx (the runtime default)
 python3 models/au/export_val_labels.py && node models/au/eval_stability.js   # 1€ filter stability
-python3 models/au/model_card.py            # this card
+{EVAL_STEP if ev else ""}python3 models/au/model_card.py            # this card
 ```
 Needs `../shared/data` (faces, landmarks, videos, teacher) and PyPI `mediapipe`, `torch`, `onnx`.
 Training took {m['train_seconds']} s on 2 CPU cores.
 """
-    (ROOT / "models" / "MODEL_CARD_au24.md").write_text(card)
-    print("wrote models/MODEL_CARD_au24.md")
+    Path(args.out).write_text(card)
+    print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Int8 quantisation of au24.onnx (static, QDQ, per-channel weights, calibrated on 200 training
-crops) -> models/au24.int8.onnx, the model the runtime loads by default. Records the accuracy cost
+crops: 150 real, 50 synthetic, so the activation ranges cover the expressions only the synthetic
+faces show) -> models/au24.int8.onnx, the model the runtime loads by default. Records the accuracy cost
 (validation loss of both) in models/au24.metrics.json; speed of both is in docs/BENCHMARKS.md.
 
     python3 models/au/quantize.py
@@ -16,7 +17,7 @@ from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantTy
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
-from dataset import load_dataset  # noqa: E402
+from dataset import load_dataset, load_synth  # noqa: E402
 from train_au import to_input  # noqa: E402
 
 
@@ -37,7 +38,9 @@ def loss(path, crops, labels):
 def main():
     data = load_dataset()
     rng = np.random.default_rng(0)
-    calib = data["crops"][rng.choice(data["train_idx"], 200, replace=False)]
+    synth, synth_val = load_synth("train"), load_synth("val")
+    calib = np.concatenate([data["crops"][rng.choice(data["train_idx"], 150, replace=False)],
+                            synth["crops"][rng.choice(len(synth["crops"]), 50, replace=False)]])
     va = data["val_idx"]
     src = ROOT / "models" / "au24.onnx"
     dst = ROOT / "models" / "au24.int8.onnx"
@@ -46,6 +49,9 @@ def main():
     crops, labels = data["crops"][va], data["labels"][va]
     result = {"float32_loss": loss(src, crops, labels), "int8_loss": loss(dst, crops, labels),
               "float32_bytes": src.stat().st_size, "int8_bytes": dst.stat().st_size}
+    if synth_val is not None:
+        result["float32_synthetic_val_loss"] = loss(src, synth_val["crops"], synth_val["labels"])
+        result["int8_synthetic_val_loss"] = loss(dst, synth_val["crops"], synth_val["labels"])
     metrics_path = ROOT / "models" / "au24.metrics.json"
     metrics = json.loads(metrics_path.read_text())
     metrics["int8"] = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in result.items()}

@@ -54,6 +54,8 @@ def lib():
         L.au_tracker_process.restype = i
         L.au_tracker_result.argtypes = [vp]
         L.au_tracker_result.restype = ctypes.POINTER(ctypes.c_float)
+        L.au_tracker_fit_box.argtypes = [vp, i, i, i, f, f, f, f, i]
+        L.au_tracker_fit_box.restype = i
         L.au_tracker_reset.argtypes = [vp]
         L.au_tracker_set_option.argtypes = [vp, i, f]
         L.au_tracker_set_option.restype = i
@@ -90,15 +92,27 @@ class Tracker:
     def reset(self):
         self._L.au_tracker_reset(self._h)
 
-    def process(self, rgba):
-        """Tracks one RGBA frame (HxWx4 uint8). Returns a TrackResult, or None if no face."""
+    def _upload(self, rgba):
         h, w = rgba.shape[:2]
         assert rgba.ndim == 3 and rgba.shape[2] == 4 and rgba.dtype == np.uint8
         ptr = self._L.au_tracker_frame_buffer(self._h, w, h, 4)
         if not ptr:
             raise ValueError(f"frame of {w}x{h} rejected")
         ctypes.memmove(ptr, np.ascontiguousarray(rgba).ctypes.data, w * h * 4)
-        rc = self._L.au_tracker_process(self._h, w, h, 4)
+        return w, h
+
+    def process(self, rgba):
+        """Tracks one RGBA frame (HxWx4 uint8). Returns a TrackResult, or None if no face."""
+        w, h = self._upload(rgba)
+        return self._result(self._L.au_tracker_process(self._h, w, h, 4))
+
+    def fit_box(self, rgba, box, prior="landmarks"):
+        """One SDM fit from a face box [x, y, w, h] (no detector): how a tracked frame starts from
+        the last frame's landmark box. Returns a TrackResult, or None if the fit was rejected."""
+        w, h = self._upload(rgba)
+        return self._result(self._L.au_tracker_fit_box(self._h, w, h, 4, *map(float, box), 1 if prior == "detector" else 0))
+
+    def _result(self, rc):
         if rc < 0:
             raise RuntimeError(self._L.au_tracker_error(self._h).decode())
         if rc == 0:

@@ -1,12 +1,19 @@
 #!/usr/bin/env python3
-"""Train the compact AU regressor (24 action units, 0..1) on teacher-labelled aligned face crops.
+"""Train the compact AU regressor (24 action units, 0..1) from two label sources.
 
     python3 models/au/build_dataset.py        # teacher labels + our crops -> .cache/au/
+    python3 models/au/synth/...               # synthetic faces with exact labels (see MODEL_CARD_au24.md)
     python3 models/au/train_au.py             # -> models/au24.onnx + models/au24.metrics.json
 
-The crops come from the C++ core's cropFace (the same function the browser runs), made from our
-own SDM landmarks. The loss is the paper's joint Euclidean loss, sum over AUs of (y_hat - y)^2,
-with mild per-AU weights so rarely-moving AUs are not ignored.
+* The teacher (MediaPipe's blendshapes on real photos and clips) supervises the AUs it measures;
+  on TEACHER_DEAD it outputs ~0 whatever the face does, so those AUs get no teacher loss at all
+  (a teacher 0 on a real nose wrinkle would teach the net that nose wrinkles are not noseSneer).
+* Synthetic faces (anny/MakeHuman heads rendered with known blendshape weights, models/au/synth/)
+  supervise all 24 with exact, one-AU-at-a-time labels. Each batch mixes both (--synth-fraction).
+
+The crops of both come from the C++ core's cropFace (the same function the browser runs), made
+from our own SDM landmarks. The loss is the paper's joint Euclidean loss, sum over AUs of
+(y_hat - y)^2, masked per source, with mild per-AU weights so rarely-moving AUs are not ignored.
 """
 import argparse
 import json
@@ -24,9 +31,13 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
 from aus import AU_NAMES, LEFT_RIGHT as FLIP_PERMUTATION  # noqa: E402
-from dataset import load_dataset  # noqa: E402
+from dataset import load_dataset, load_synth  # noqa: E402
 
 INPUT = 96
+# AUs the teacher does not measure (its std on real data is ~0, or it misses the expression: see
+# the model card); learned from the synthetic faces alone.
+TEACHER_DEAD = ("jawLeft", "jawRight", "jawForward", "mouthFrown", "cheekPuff", "noseSneer")
+TEACHER_MASK = np.array([0.0 if n in TEACHER_DEAD else 1.0 for n in AU_NAMES], np.float32)
 
 
 def conv_bn(cin, cout, stride):
@@ -151,7 +162,8 @@ def test_vectors(model, count=3):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--epochs", type=int, default=10)
+    ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument("--synth-fraction", type=float, default=0.4, help="share of each batch from the synthetic set")
     ap.add_argument("--batch", type=int, default=128)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--width", type=float, default=1.0)
@@ -173,21 +185,33 @@ def main():
     weights = torch.from_numpy(np.clip(0.15 / np.maximum(std, 0.02), 1.0, 3.0)).float()
     print(f"train {len(tr)} / val {len(va)} samples; per-AU weights {np.round(weights.numpy(), 2).tolist()}", flush=True)
 
+    synth, synth_val = load_synth("train"), load_synth("val")
+    if synth is None:
+        raise SystemExit("no synthetic set: run the models/au/synth/ scripts first (MODEL_CARD_au24.md, Retrain)")
+    n_synth = int(round(args.batch * args.synth_fraction))
+    n_real = args.batch - n_synth
+    print(f"synthetic: {len(synth['labels'])} train, {0 if synth_val is None else len(synth_val['labels'])} val", flush=True)
+    teacher_w = weights * torch.from_numpy(TEACHER_MASK)
+
     model = AuNet(args.width)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
-    steps = args.epochs * math.ceil(len(tr) / args.batch)
+    steps = args.epochs * math.ceil(len(tr) / n_real)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=steps, pct_start=0.15)
     vcrops, vlabels = crops[va], labels[va]
     best = None
     for epoch in range(args.epochs):
         model.train()
         order = tr[torch.randperm(len(tr), generator=gen).numpy()]
+        synth_order = torch.randint(len(synth["labels"]), (len(order) // n_real + 1, n_synth), generator=gen).numpy()
         total, te = 0.0, time.time()
-        for i in range(0, len(order), args.batch):
-            idx = np.sort(order[i:i + args.batch])
-            x = torch.from_numpy(crops[idx]).permute(0, 3, 1, 2).float() / 255
-            x, y = augment(x, torch.from_numpy(labels[idx]), gen)
-            loss = (((model(x) - y) ** 2) * weights).sum(1).mean()
+        for b, i in enumerate(range(0, len(order), n_real)):
+            idx = np.sort(order[i:i + n_real])
+            sidx = np.sort(synth_order[b])
+            x = torch.from_numpy(np.concatenate([crops[idx], synth["crops"][sidx]])).permute(0, 3, 1, 2).float() / 255
+            y = torch.from_numpy(np.concatenate([labels[idx], synth["labels"][sidx]]))
+            w = torch.cat([teacher_w.expand(len(idx), -1), torch.ones(len(sidx), 24)])
+            x, y = augment(x, y, gen)
+            loss = (((model(x) - y) ** 2) * w).sum(1).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -195,13 +219,20 @@ def main():
             total += float(loss.detach()) * len(idx)
         pred = evaluate(model, vcrops)
         m = metrics(pred, vlabels, train_mean)
+        live = TEACHER_MASK > 0
+        teacher_loss = float(((pred[:, live] - vlabels[:, live]) ** 2).sum(1).mean())
+        synth_loss = synthetic_loss(model, synth_val)
         print(f"epoch {epoch}: train weighted loss {total / len(order):.4f}  val loss {m['loss_sum_sq']:.4f} "
-              f"(baseline {m['baseline_train_mean_loss']:.4f})  {time.time() - te:.0f}s", flush=True)
-        if best is None or m["loss_sum_sq"] < best[0]:
-            best = (m["loss_sum_sq"], {k: v.clone() for k, v in model.state_dict().items()}, m)
+              f"(teacher-measured AUs {teacher_loss:.4f}, baseline {m['baseline_train_mean_loss']:.4f})  "
+              f"synthetic val {synth_loss:.4f}  {time.time() - te:.0f}s", flush=True)
+        # the last epoch ships (one-cycle schedule): no choice made on the validation sets, whose
+        # synthetic ramps are the model card's held-out one-AU test
+        best = (m["loss_sum_sq"], {k: v.clone() for k, v in model.state_dict().items()}, m)
     model.load_state_dict(best[1])
     export_onnx(model, args.out)
     out = {"validation": best[2], "validation_by_source": by_source(model, data, va, train_mean),
+           "label_sources": {n: (["synthetic"] if n in TEACHER_DEAD else ["teacher", "synthetic"]) for n in AU_NAMES},
+           "synthetic_train_samples": int(len(synth["labels"])), "synth_fraction": args.synth_fraction,
            "jitter_sum_abs_delta_per_frame": jitter(model, data, va),
            "input": [3, INPUT, INPUT], "epochs": args.epochs, "train_samples": int(len(tr)),
            "parameters": int(sum(p.numel() for p in model.parameters())),
@@ -210,6 +241,14 @@ def main():
     Path(args.out).with_suffix(".testvectors.json").write_text(json.dumps(test_vectors(model)) + "\n")
     print(json.dumps({k: v for k, v in out.items() if k != "validation"}, indent=1))
     print("val loss", best[0])
+
+
+def synthetic_loss(model, synth_val):
+    """Mean over the synthetic validation frames of the summed squared error (exact labels)."""
+    if synth_val is None:
+        return 0.0
+    pred = evaluate(model, synth_val["crops"])
+    return float(((pred - synth_val["labels"]) ** 2).sum(1).mean())
 
 
 def jitter(model, data, va):

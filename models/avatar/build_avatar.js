@@ -44,7 +44,7 @@ const CACHE = join(ROOT, '.cache', 'anny');
 const ANNY_VERSION = '0.6.2';
 const WHEEL = `anny-${ANNY_VERSION}-py3-none-any.whl`;
 const WHEEL_SHA256 = 'bad70bdc2be0dfa9880d60129c3a1339678f08f493184f637dc2825c3e27b8d2';
-const DATA = 'anny/data/';
+export const DATA = 'anny/data/';
 
 // Our 24 AU ids (web/src/auNames.js) are the target names; an unsided AU sums anny's Left + Right.
 const UNSIDED = new Set(['mouthUpperUp', 'mouthLowerDown', 'mouthFrown', 'noseSneer']);
@@ -73,7 +73,7 @@ const LASHES = [28, 20, 16];
 // ---------------------------------------------------------------------------------------------
 // The wheel: fetch, verify, read entries (a minimal zip reader: stored and deflated entries).
 
-function ensureWheel() {
+export function ensureWheel() {
   const path = join(CACHE, WHEEL);
   if (!existsSync(path)) {
     mkdirSync(CACHE, { recursive: true });
@@ -92,7 +92,7 @@ function ensureWheel() {
   return bytes;
 }
 
-function openZip(buf) {
+export function openZip(buf) {
   let eocd = -1;
   for (let i = buf.length - 22; i >= Math.max(0, buf.length - 22 - 65535); i--) {
     if (buf.readUInt32LE(i) === 0x06054b50) { eocd = i; break; }
@@ -114,6 +114,7 @@ function openZip(buf) {
   }
   return {
     has: (name) => entries.has(name),
+    names: () => [...entries.keys()],
     read(name) {
       const e = entries.get(name);
       if (!e) throw new Error(`wheel: no ${name}`);
@@ -148,7 +149,7 @@ function parseObj(text) {
 }
 
 /** A .target file as a sparse map vertex -> [dx, dy, dz] (decimetres). */
-function parseTarget(text, vertexCount, name) {
+export function parseTarget(text, vertexCount, name) {
   const map = new Map();
   for (const line of text.split('\n')) {
     const s = line.trim();
@@ -518,6 +519,25 @@ function lashAlpha(obj, src, eyes) {
   return out;
 }
 
+/** The default avatar's targets: our 24 AU ids from the Face Units (both sides read for the side check). */
+function auTargetSet({ zip, obj, keptAll, eyes }) {
+  const targets = {};
+  const needed = new Set();
+  for (const au of AU_NAMES) {
+    const base = au.replace(/(Left|Right)$/, '');
+    if (base !== au || UNSIDED.has(au)) needed.add(base + 'Left').add(base + 'Right'); // both sides, for the side check
+    else needed.add(au);
+  }
+  for (const name of [...needed].sort()) targets[name] = readFaceUnit(zip, obj, name);
+  const { aus, sideReport, swapped } = buildAuDeltas(targets, obj, { keptAll, eyes });
+  return { targets: aus, sideReport, swapped };
+}
+
+/** One Face Units ARKit target of the wheel (base-mesh vertex -> delta, decimetres). */
+export function readFaceUnit(zip, obj, name) {
+  return parseTarget(zip.read(`${DATA}faceunits01/targets/faceunits/${name}.target`).toString('utf8'), obj.vertexCount, name);
+}
+
 // ---------------------------------------------------------------------------------------------
 // One primitive's arrays from a list of base-mesh quads, relative to `origin` (decimetres).
 
@@ -574,7 +594,11 @@ function buildPart(obj, faces, { withUv, origin, aus }) {
 
 // ---------------------------------------------------------------------------------------------
 
-async function build() {
+/**
+ * Builds the head. `targetSet` makes its morph targets ({ targets: [{ name, deltas }], extras? });
+ * the default is our 24 AUs. Exported for models/au/synth/build_synth_head.js.
+ */
+export async function build({ targetSet = auTargetSet } = {}) {
   const zip = openZip(ensureWheel());
   const obj = parseObj(zip.read(DATA + 'mpfb2/3dobjs/base.obj').toString('utf8'));
   if (obj.vertexCount !== 19158) throw new Error(`base.obj has ${obj.vertexCount} vertices, expected 19158`);
@@ -598,19 +622,10 @@ async function build() {
   for (const fs of Object.values(partFaces)) for (const f of fs) for (const v of f.v) keptAll.add(v);
   const eyes = new Set([...groupVerts('helper-l-eye'), ...groupVerts('helper-r-eye')]);
 
-  // Targets.
-  const targets = {};
-  const needed = new Set();
-  for (const au of AU_NAMES) {
-    const base = au.replace(/(Left|Right)$/, '');
-    if (base !== au || UNSIDED.has(au)) needed.add(base + 'Left').add(base + 'Right'); // both sides, for the side check
-    else needed.add(au);
-  }
-  for (const name of [...needed].sort()) {
-    const path = `${DATA}faceunits01/targets/faceunits/${name}.target`;
-    targets[name] = parseTarget(zip.read(path).toString('utf8'), obj.vertexCount, name);
-  }
-  const { aus, sideReport, swapped } = buildAuDeltas(targets, obj, { keptAll, eyes });
+  // Targets: our 24 AUs, or another set (the synthetic training heads, models/au/synth/).
+  const eyeHelpers = { left: [...groupVerts('helper-l-eye')], right: [...groupVerts('helper-r-eye')] };
+  const made = targetSet({ zip, obj, keptAll, eyes, eyeHelpers });
+  const aus = made.targets;
 
   // The neck cap: the loop's vertices again (own flat normal), fanned around their centre.
   const loopPos = head.loop.map((i) => at(P, i));
@@ -689,8 +704,8 @@ async function build() {
   const mLashes = material('eyelashes', LASHES, 0.8, { doubleSided: true }).setAlphaMode('BLEND');
   const mEye = doc.createMaterial('eye').setMetallicFactor(0).setRoughnessFactor(0.12).setBaseColorFactor([1, 1, 1, 1]);
 
-  const targetNames = [...AU_NAMES];
-  const faceMesh = doc.createMesh('Face').setWeights(new Array(AU_NAMES.length).fill(0)).setExtras({ targetNames });
+  const targetNames = aus.map((au) => au.name);
+  const faceMesh = doc.createMesh('Face').setWeights(new Array(targetNames.length).fill(0)).setExtras({ targetNames });
   for (const [part, mat] of [[skin, mSkin], [teeth, mTeeth], [tongue, mTongue], [lashes, mLashes]]) {
     const prim = doc.createPrimitive().setMaterial(mat)
       .setAttribute('POSITION', acc('VEC3', part.position))
@@ -700,7 +715,7 @@ async function build() {
     if (part.uv) prim.setAttribute('TEXCOORD_0', acc('VEC2', part.uv));
     if (part.colour) prim.setAttribute('COLOR_0', acc('VEC4', part.colour));
     part.targets.forEach((t, k) => {
-      prim.addTarget(doc.createPrimitiveTarget(AU_NAMES[k])
+      prim.addTarget(doc.createPrimitiveTarget(targetNames[k])
         .setAttribute('POSITION', acc('VEC3', t.position))
         .setAttribute('NORMAL', acc('VEC3', t.normal)));
     });
@@ -722,6 +737,7 @@ async function build() {
   const avatar = doc.createNode('AumotionAvatar').addChild(headNode).setExtras({
     aumotion: {
       auNames: [...AU_NAMES],
+      ...(made.extras ? { targets: made.extras } : {}),
       source: `anny ${ANNY_VERSION} (MakeHuman CC0)`,
       units: 'metres; +y up; facing +z; own left = +x',
       headPivot: 'Head origin = centre of MakeHuman joint-neck',
@@ -739,7 +755,7 @@ async function build() {
   const io = new NodeIO().registerExtensions(ALL_EXTENSIONS).registerDependencies({ 'meshopt.encoder': MeshoptEncoder });
   const glb = await io.writeBinary(doc);
   return {
-    glb, aus, sideReport, swapped,
+    glb, aus, sideReport: made.sideReport, swapped: made.swapped,
     stats: {
       skinVertices: skin.position.length / 3, skinTriangles: skin.index.length / 3,
       teeth: teeth.position.length / 3, tongue: tongue.position.length / 3, lashes: lashes.position.length / 3,

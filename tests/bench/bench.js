@@ -26,6 +26,7 @@ import { ROOT, SHARED, HAVE_SHARED, HAVE_FFMPEG, samplePhoto, warpFrame } from '
 import { HAVE_CHROMIUM, CHROMIUM_ARGS, IMPORT_MAP, serveRepo, launchChromium } from '../helpers/browser.js';
 import { stats, timeStages } from './stages.js';
 import { loadClip, measureThroughput } from '../../web/src/node/throughput.js';
+import { auResponseSection, loadEval } from './auResponseSection.js';
 
 const W = 640, H = 480;
 const CLIPS = [
@@ -750,7 +751,8 @@ async function main() {
   }
   const access = await benchVideoAccess(real ? CLIPS.slice(0, 2) : []);
   for (const a of access ?? []) console.log(`video access ${a.clip}: ${a.runs.map((r) => `${r.way}${r.rate ? 'x' + r.rate : ''} ${r.processed}/${r.total} ${fmt(r.fps, 0)} fps`).join(', ')}`);
-  const md = report({ rows, chromium, cold, startedAt, seconds: (performance.now() - t0) / 1000, load0, load1: loadavg() }) + '\n' + videoAccessSection(access).join('\n');
+  const md = report({ rows, chromium, cold, startedAt, seconds: (performance.now() - t0) / 1000, load0, load1: loadavg() }) + '\n' +
+    [...videoAccessSection(access), ...auResponseSection(loadEval(ROOT))].join('\n');
   if (QUICK) {
     if (process.env.BENCH_DEBUG) console.log(md);
     console.log(`quick run done in ${((performance.now() - t0) / 1000).toFixed(1)} s (no report written)`);
