@@ -89,6 +89,50 @@ on these same clips, from the {len(st['results']) - 1} tried, so this is a tuned
 """ + "\n".join(rows)
 
 
+def dead_use(weight):
+    if not weight:
+        return "its labels there are left out of the loss rather than taught."
+    return (f"its labels there only pull weakly toward 0 (weight {weight} of a measured AU's): right for most real "
+            "faces, and a check on false activation, while the synthetic faces teach the expression.")
+
+
+def data_section(m, v):
+    """Where the labels come from: the teacher alone, or the teacher and the synthetic faces."""
+    teacher = f"""**Teacher: MediaPipe Face Landmarker** (`face_landmarker.task`, Apache-2.0). Its 52 ARKit blendshapes
+are mapped to our 24: same name, and the mean of Left and Right for mouthUpperUp, mouthLowerDown, mouthFrown
+and noseSneer. MediaPipe's Left is the subject's left; this was checked on wink clips (`models/au/DATASET.md`).
+The images are 300-W (landmarks/train, val), UTKFace, a set of facial-expression photos, and 38 face videos.
+Together that is {m['train_samples']:,} training crops, and validation on other identities: {v['count']:,} crops.
+Whole clips and photo sets go to one side or the other (`models/au/splits.py`)."""
+    terms = """**Terms: 300-W is research use only, UTKFace is non-commercial research, and the expression photos and
+videos are research and testing only. This model is therefore for research use only, not commercial use.**"""
+    sources = m.get("label_sources")
+    if not sources:
+        return teacher + "\n\n" + terms
+    synth_only = [n for n, s in sources.items() if "teacher" not in s]
+    return f"""Two label sources, each supervising the AUs it measures (`models/au/train_au.py`):
+
+{teacher} The teacher supervises every AU except {", ".join(synth_only)}: on those it outputs ~0
+whatever the face does (see below), so {dead_use(m.get("dead_weight", 0))}
+
+**Synthetic faces with exact labels** (`models/au/synth/`, the project's own renders): the MakeHuman head of
+the PyPI package `anny` 0.6.2 (the default avatar's build: mesh, eyes, teeth, tongue, lashes, texture) with its
+Face Units ARKit targets set to known weights, and an identity drawn per render from MakeHuman's age, gender and
+ethnicity targets and about 280 local head, nose, mouth, chin, cheek, brow, eye and ear modifiers; skin tone,
+blotches and brows, short hair, gaze, light (hemisphere, key, fill; colour, direction, tone mapping), head pose
+(yaw σ 15°, pitch σ 9°, roll σ 7°), camera (fov 25–65°, face 28–80 % of the frame height), backgrounds (plain,
+gradients, clutter, noise), blur, gain, contrast, noise, grey and JPEG quality 0.35–0.95, rendered by three.js in
+headless Chromium. Expressions: neutral, one of our AUs, or a few at once, plus ARKit shapes we do not output
+(mouthFunnel, eyeSquint, cheekSquint, browInnerUp, ...) as distractors labelled 0. Every render goes through the
+real tracker (detector, else the SDM from a landmark box on the drawn eyes, as a tracked frame starts) and the
+runtime's crop: {m['synthetic_train_samples']:,} training crops; each batch is {round(100 * m['synth_fraction'])} % synthetic.
+Validation: 6 identities from a seed range never drawn for training, each AU ramped alone (below).
+Terms: anny's code is Apache-2.0 and its MakeHuman mesh and Face Units targets are CC0 1.0; the renders and
+the crops are the project's own.
+
+{terms}"""
+
+
 def fmt(v, digits=3):
     return "—" if v is None else f"{v:.{digits}f}"
 
@@ -257,15 +301,7 @@ to 0..1, CHW. The output is 24 AU intensities, 0..1, in the order of `web/src/au
 subject's own side. It runs in onnxruntime-web (wasm backend) in the browser and in Node.
 
 ## Data and terms
-Distilled from **MediaPipe Face Landmarker** (`face_landmarker.task`, Apache-2.0). Its 52 ARKit blendshapes
-are mapped to our 24: same name, and the mean of Left and Right for mouthUpperUp, mouthLowerDown, mouthFrown
-and noseSneer. MediaPipe's Left is the subject's left; this was checked on wink clips (`models/au/DATASET.md`).
-The images are 300-W (landmarks/train, val), UTKFace, a set of facial-expression photos, and 38 face videos.
-Together that is {m['train_samples']:,} training crops, and validation on other identities: {v['count']:,} crops.
-Whole clips and photo sets go to one side or the other (`models/au/splits.py`).
-
-**Terms: 300-W is research use only, UTKFace is non-commercial research, and the expression photos and
-videos are research and testing only. This model is therefore for research use only, not commercial use.**
+{data_section(m, v)}
 
 ## Metrics (validation: held-out people and clips)
 The paper's loss is the mean over frames of Σ over the 24 AUs of (ŷ − y)², against the teacher.
@@ -300,7 +336,7 @@ Raw model output, per clip (Python, float model, crops from the dataset):
 
 {eval_sections(ev, repo_path(args.eval))}## Int8 (the shipped default)
 `models/au24.int8.onnx` is `python3 models/au/quantize.py`: static QDQ quantisation with per-channel
-int8 weights and uint8 activations, calibrated on 200 training crops. The runtime loads it by default.
+int8 weights and uint8 activations, calibrated on 200 training crops (150 real, 50 synthetic). The runtime loads it by default.
 
 - Validation loss: {m['int8']['int8_loss']:.4f}, against {m['int8']['float32_loss']:.4f} for float32
 - Size: {m['int8']['int8_bytes'] / 1e6:.2f} MB, against {m['int8']['float32_bytes'] / 1e6:.2f} MB
@@ -317,12 +353,14 @@ and in headless Chromium with 1 and 2 threads, for int8 and float32.
 bash wasm/build-native.sh                  # the native core: crops are made by the runtime's code
 python3 models/au/build_dataset.py         # teacher labels + our crops -> .cache/au (~7 min, 2 cores)
 python3 models/au/splits.py                # identity-disjoint split
-python3 models/au/train_au.py --epochs {m['epochs']}    # -> models/au24.onnx, metrics, test vectors
+bash models/au/synth/build.sh              # synthetic faces with exact labels -> .cache/au/synth (~25 min)
+python3 models/au/train_au.py              # -> models/au24.onnx, metrics, test vectors ({m['epochs']} epochs)
 python3 models/au/quantize.py              # -> models/au24.int8.onnx (the runtime default)
 python3 models/au/export_val_labels.py && node models/au/eval_stability.js   # 1€ filter stability
 {EVAL_STEP if ev else ""}python3 models/au/model_card.py            # this card
 ```
-Needs `../shared/data` (faces, landmarks, videos, teacher) and PyPI `mediapipe`, `torch`, `onnx`.
+Needs `../shared/data` (faces, landmarks, videos, teacher), PyPI `mediapipe`, `torch`, `onnx`, `onnxruntime`,
+and for the synthetic faces Chromium (`apt-get install chromium`) and `node_modules`.
 Training took {m['train_seconds']} s on 2 CPU cores.
 """
     Path(args.out).write_text(card)

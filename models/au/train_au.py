@@ -164,13 +164,18 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--epochs", type=int, default=20)
     ap.add_argument("--synth-fraction", type=float, default=0.4, help="share of each batch from the synthetic set")
+    ap.add_argument("--dead-weight", type=float, default=0.0,
+                    help="weight of the teacher's ~0 on TEACHER_DEAD AUs, relative to a measured AU (0: left out)")
     ap.add_argument("--batch", type=int, default=128)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--width", type=float, default=1.0)
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--out", default=str(ROOT / "models" / "au24.onnx"))
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     args = ap.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     gen = torch.Generator().manual_seed(args.seed)
     t0 = time.time()
@@ -191,7 +196,10 @@ def main():
     n_synth = int(round(args.batch * args.synth_fraction))
     n_real = args.batch - n_synth
     print(f"synthetic: {len(synth['labels'])} train, {0 if synth_val is None else len(synth_val['labels'])} val", flush=True)
-    teacher_w = weights * torch.from_numpy(TEACHER_MASK)
+    # On real faces the teacher's 0 for a dead AU is right for most (neutral, smiling) and wrong for
+    # the few that make the expression: --dead-weight > 0 keeps a weak pull toward 0 there, against
+    # false activations on real faces; 0 leaves those AUs to the synthetic faces alone.
+    teacher_w = weights * torch.from_numpy(np.where(TEACHER_MASK > 0, 1.0, args.dead_weight).astype(np.float32))
 
     model = AuNet(args.width)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
@@ -231,8 +239,9 @@ def main():
     model.load_state_dict(best[1])
     export_onnx(model, args.out)
     out = {"validation": best[2], "validation_by_source": by_source(model, data, va, train_mean),
-           "label_sources": {n: (["synthetic"] if n in TEACHER_DEAD else ["teacher", "synthetic"]) for n in AU_NAMES},
+           "label_sources": label_sources(args.dead_weight),
            "synthetic_train_samples": int(len(synth["labels"])), "synth_fraction": args.synth_fraction,
+           "dead_weight": args.dead_weight,
            "jitter_sum_abs_delta_per_frame": jitter(model, data, va),
            "input": [3, INPUT, INPUT], "epochs": args.epochs, "train_samples": int(len(tr)),
            "parameters": int(sum(p.numel() for p in model.parameters())),
@@ -241,6 +250,12 @@ def main():
     Path(args.out).with_suffix(".testvectors.json").write_text(json.dumps(test_vectors(model)) + "\n")
     print(json.dumps({k: v for k, v in out.items() if k != "validation"}, indent=1))
     print("val loss", best[0])
+
+
+def label_sources(dead_weight):
+    """AU -> what supervised it (the model card's "learned from")."""
+    dead = ["synthetic"] + ([f"teacher's ~0 as a weak negative (weight {dead_weight})"] if dead_weight else [])
+    return {n: (dead if n in TEACHER_DEAD else ["teacher", "synthetic"]) for n in AU_NAMES}
 
 
 def synthetic_loss(model, synth_val):
