@@ -9,6 +9,7 @@ import { trackFile } from '../web/src/node/trackFile.js';
 import { trackFiles } from '../web/src/node/trackPool.js';
 import { loadClip, measureThroughput, syntheticClip } from '../web/src/node/throughput.js';
 import { parseTrackDocument } from '../web/src/trackExport.js';
+import { COMPRESSION } from '../web/src/gltfPackaging.js';
 
 const HELP = {
   track: `aumotion track <image|video|folder>... [-o out.json | -o dir/] [--csv] [--jobs N]
@@ -17,11 +18,13 @@ const HELP = {
   recursive, sorted by name): -o DIR/ gets DIR/<basename>.json each.
   --csv      also write a CSV table beside each JSON (out.json -> out.csv, DIR/<basename>.csv)
   --jobs N   inputs tracked in parallel, one worker thread each (default: the cores, at most the inputs)`,
-  export: `aumotion export <video|track.json> -o out.glb [--avatar avatar.glb] [--mirror]
+  export: `aumotion export <video|track.json> -o out.glb [--avatar avatar.glb] [--mirror] [--compress meshopt]
   Tracks the video (or reads an \`aumotion track\` JSON) and writes the avatar with one glTF
   animation: morph-target weights and head rotation, one key per video frame.
   --avatar FILE  a .glb with ARKit-style morph targets (default: the package's aumotion-head.glb)
-  --mirror       the avatar as the subject's reflection (left and right swapped)`,
+  --mirror       the avatar as the subject's reflection (left and right swapped)
+  --compress M   none (default: plain glTF, opens in Blender and every glTF tool) or meshopt
+                 (EXT_meshopt_compression: several times smaller, for three.js/Babylon.js)`,
   bench: `aumotion bench [video] [--json]
   Throughput of the whole pipeline (detector/tracker, pose, AU model; one thread, frames already
   decoded) on up to 150 frames of the video letterboxed to 640x480: frames/s and x real time.
@@ -30,9 +33,9 @@ const HELP = {
 };
 const USAGE = `usage:\n${Object.values(HELP).map((h) => '  ' + h.split('\n')[0]).join('\n')}\n  aumotion <command> --help`;
 
-const VALUE_FLAGS = { '-o': 'out', '--out': 'out', '--avatar': 'avatar', '--jobs': 'jobs', '-j': 'jobs' };
+const VALUE_FLAGS = { '-o': 'out', '--out': 'out', '--avatar': 'avatar', '--jobs': 'jobs', '-j': 'jobs', '--compress': 'compress' };
 const BOOL_FLAGS = { '--csv': 'csv', '--mirror': 'mirror', '--json': 'json', '-h': 'help', '--help': 'help' };
-const OPTIONS = { track: ['out', 'csv', 'jobs'], export: ['out', 'avatar', 'mirror'], bench: ['json'] };
+const OPTIONS = { track: ['out', 'csv', 'jobs'], export: ['out', 'avatar', 'mirror', 'compress'], bench: ['json'] };
 const MEDIA_EXT = /\.(mp4|m4v|mov|mkv|webm|avi|mpe?g|wmv|flv|ogv|3gp|gif|jpe?g|png|bmp|webp|tiff?)$/i;
 
 class UsageError extends Error {}
@@ -172,6 +175,8 @@ async function trackForExport(input) {
 async function exportGlb(args) {
   if (args.inputs.length !== 1) throw new UsageError('export needs one video (or track JSON)');
   if (!args.out) throw new UsageError('export needs -o out.glb');
+  args.compress ??= 'none';
+  if (!COMPRESSION.includes(args.compress)) throw new UsageError(`--compress takes ${COMPRESSION.join(' or ')}`);
   // Loaded lazily: gltf-transform and meshoptimizer are only needed here.
   const { exportAnimationGlb, inspectAvatar, DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES } = await import('../web/src/animationExporter.js');
   let avatar;
@@ -192,7 +197,7 @@ async function exportGlb(args) {
   if (doc.frames.length && !doc.frames.some((f) => f.face)) {
     throw new Error(`${args.inputs[0]}: NO_FACE: no face was found in any of its ${doc.frames.length} frames, so there is nothing to animate (nothing written)`);
   }
-  const glb = await exportAnimationGlb({ avatar, frames: doc.frames, fps: doc.source?.fps, mirror: !!args.mirror });
+  const glb = await exportAnimationGlb({ avatar, frames: doc.frames, fps: doc.source?.fps, mirror: !!args.mirror, compress: args.compress });
   writeAtomic(args.out, glb);
   process.stderr.write(`${args.out}: ${doc.frames.length} frames (${doc.summary?.framesWithFace ?? '?'} with a face), ${(glb.length / 1e6).toFixed(2)} MB\n`);
   return 0;

@@ -264,23 +264,46 @@ describe('exporter', () => {
     }
   });
 
-  test('the default avatar (meshopt) stays compressed and valid', async (t) => {
+  test('the default export is core glTF: no required extension, valid, sparse targets keep it small', async (t) => {
     assert.ok(existsSync(DEFAULT_AVATAR), 'public/avatars/aumotion-head.glb is part of the package');
     const track = syntheticTrack(30, 30, { gap: [10, 11, 12] });
     const t0 = performance.now();
-    const glb = await exportAnimationGlb({ frames: track.frames, fps: 30 }); // default avatar
+    const glb = await exportAnimationGlb({ frames: track.frames, fps: 30 }); // default avatar, default packing
     const ms = performance.now() - t0;
     const report = await validateGlb(glb);
     assert.equal(report.issues.numErrors, 0, JSON.stringify(report.issues.messages.slice(0, 5)));
     const json = glbJson(glb);
     const inputJson = glbJson(readFileSync(DEFAULT_AVATAR));
-    assert.ok(inputJson.extensionsUsed?.includes('EXT_meshopt_compression'), 'the default avatar is meshopt-compressed');
-    assert.ok(json.extensionsUsed.includes('EXT_meshopt_compression'), 'and the export stays compressed');
+    assert.ok(inputJson.extensionsRequired?.includes('EXT_meshopt_compression'), 'the default avatar is meshopt-compressed');
+    assert.deepEqual(json.extensionsRequired ?? [], [], 'Blender, assimp and UniVRM read no required extension');
+    for (const mesh of json.meshes) for (const p of mesh.primitives) {
+      assert.equal(json.accessors[p.attributes.POSITION].componentType, 5126, 'float positions (core glTF)');
+      for (const tgt of p.targets ?? []) {
+        const a = json.accessors[tgt.POSITION];
+        if (a.max.some((v) => v !== 0) || a.min.some((v) => v !== 0)) assert.ok(a.sparse, 'a morph target that moves anything is sparse');
+      }
+    }
     const inSize = readFileSync(DEFAULT_AVATAR).length;
-    assert.ok(glb.length < inSize * 1.5 + 200_000, `output ${glb.length} B for a ${inSize} B avatar`);
+    assert.ok(glb.length < 4_000_000, `plain output ${glb.length} B for a ${inSize} B meshopt avatar`);
     assert.equal(json.animations.length, 1);
     for (const ch of json.animations[0].channels) assert.equal(json.accessors[json.animations[0].samplers[ch.sampler].input].count, 30);
-    t.diagnostic(`default avatar: ${inSize} B -> ${glb.length} B, ${ms.toFixed(0)} ms`);
+    t.diagnostic(`default avatar: ${inSize} B (meshopt) -> ${glb.length} B plain, ${ms.toFixed(0)} ms`);
+  });
+
+  test("compress: 'meshopt' on request: the default avatar stays compressed, a plain avatar gets compressed", async (t) => {
+    const track = syntheticTrack(30, 30);
+    const glb = await exportAnimationGlb({ frames: track.frames, fps: 30, compress: 'meshopt' });
+    assert.equal((await validateGlb(glb)).issues.numErrors, 0);
+    assert.ok(glbJson(glb).extensionsRequired.includes('EXT_meshopt_compression'));
+    const inSize = readFileSync(DEFAULT_AVATAR).length;
+    assert.ok(glb.length < inSize * 1.5 + 200_000, `output ${glb.length} B for a ${inSize} B avatar`);
+    const plainAvatar = await exportAnimationGlb({ frames: track.frames, fps: 30 });
+    const again = await exportAnimationGlb({ avatar: plainAvatar, frames: track.frames, fps: 30, compress: 'meshopt' });
+    assert.equal((await validateGlb(again)).issues.numErrors, 0);
+    assert.ok(glbJson(again).extensionsRequired.includes('EXT_meshopt_compression'));
+    assert.ok(again.length < plainAvatar.length, `meshopt ${again.length} B < plain ${plainAvatar.length} B`);
+    await assert.rejects(exportAnimationGlb({ frames: track.frames, compress: 'zip' }), { code: 'BAD_OPTION' });
+    t.diagnostic(`meshopt: default avatar ${glb.length} B; a plain avatar ${plainAvatar.length} -> ${again.length} B`);
   });
 
   test('errors: not glTF, no morph targets, no frames', async () => {
@@ -512,5 +535,52 @@ describe('playback in three.js (headless Chromium)', { skip: SKIP_CHROMIUM }, ()
     assert.ok(changed.length >= 5, `morphs that changed: ${changed}`);
     assert.ok(qAngle(res.samples[0].head, res.samples[2].head) > 3, 'head rotation changes');
     assert.ok(qAngle(res.samples[1].head, res.samples[3].head) > 1);
+  });
+});
+
+// ---------------------------------------------------------------------------------------------
+// A real DCC tool: Blender (headless) imports the default export and finds the animation.
+const HAVE_BLENDER = spawnSync('blender', ['--version'], { stdio: 'ignore' }).status === 0;
+const SKIP_BLENDER = HAVE_BLENDER ? false : 'needs Blender (apt-get install blender)';
+
+/** What Blender made of a .glb (tests/helpers/blender_gltf_report.py). */
+function blenderReport(glbPath) {
+  const r = spawnSync('blender', ['-b', '--factory-startup', '--python', join(ROOT, 'tests', 'helpers', 'blender_gltf_report.py'), '--', glbPath],
+    { encoding: 'utf8', maxBuffer: 1 << 26, timeout: 300_000 });
+  const line = r.stdout.split('\n').find((l) => l.startsWith('REPORT '));
+  assert.ok(line, `Blender printed no report (status ${r.status}):\n${r.stdout.slice(-2000)}\n${r.stderr.slice(-2000)}`);
+  return JSON.parse(line.slice(7));
+}
+
+describe('Blender opens the export', { skip: SKIP_BLENDER }, () => {
+  test('the default export: 24 shape-key curves (the moving ones moving) and the head rotation, one key per frame, the clip\'s length', async () => {
+    const fps = 30, n = 45;
+    const track = syntheticTrack(n, fps);
+    const still = au('cheekPuff');
+    for (const f of track.frames) f.aus[still] = 0; // one AU that never moves must arrive flat
+    const dir = mkdtempSync(join(tmpdir(), 'aumotion-blender-'));
+    try {
+      const path = join(dir, 'take.glb');
+      writeFileSync(path, await exportAnimationGlb({ frames: track.frames, fps }));
+      const report = blenderReport(path);
+      const face = report.objects.Face;
+      assert.ok(face?.shape_keys, `no shape keys on Face: ${JSON.stringify(Object.keys(report.objects))}`);
+      assert.deepEqual(face.shape_keys.slice(1), AU_NAMES);
+      const seconds = (frame) => frame / report.fps; // Blender places key k at t_k * scene fps
+      for (const name of AU_NAMES) {
+        const c = face.shape_key_curves[`key_blocks["${name}"].value[0]`];
+        assert.ok(c, `no animation curve for ${name}`);
+        assert.equal(c.keys, n, `${name}: one key per clip frame`);
+        assert.ok(Math.abs(seconds(c.last) - seconds(c.first) - (n - 1) / fps) < 1e-3, `${name} spans the clip`);
+        if (name === AU_NAMES[still]) assert.equal(c.max, 0, 'a still AU stays at 0');
+        else assert.ok(c.max - c.min > 0.5, `${name} moves (${c.min}..${c.max})`);
+      }
+      const rot = Object.entries(report.objects.Head.curves).filter(([k]) => k.startsWith('rotation_quaternion'));
+      assert.equal(rot.length, 4, 'the head rotation arrives as a quaternion');
+      for (const [k, c] of rot) assert.equal(c.keys, n, `${k}: one key per frame`);
+      assert.ok(rot.some(([, c]) => c.max - c.min > 0.05), 'the head turns');
+    } finally {
+      rmSync(dir, { recursive: true, force: true });
+    }
   });
 });

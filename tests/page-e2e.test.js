@@ -101,6 +101,9 @@ test('the page: live camera drives the avatar; a dropped video downloads a valid
     assert.ok(anim, 'the .glb has an animation');
     for (const ch of anim.channels) assert.equal(json.accessors[anim.samplers[ch.sampler].input].count, expected, `keys on ${ch.target.path}`);
     assert.ok(anim.channels.some((c) => c.target.path === 'weights') && anim.channels.some((c) => c.target.path === 'rotation'));
+    assert.deepEqual(json.extensionsRequired ?? [], [], 'the default .glb needs no extension (Blender opens it)');
+    const small = glbJson(await download('#dl-glb-meshopt'));
+    assert.ok(small.extensionsRequired?.includes('EXT_meshopt_compression'), 'the meshopt .glb is compressed');
 
     const doc = JSON.parse((await download('#dl-json')).toString());
     assert.equal(doc.frames.length, expected);

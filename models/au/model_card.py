@@ -353,7 +353,7 @@ and in headless Chromium with 1 and 2 threads, for int8 and float32.
 bash wasm/build-native.sh                  # the native core: crops are made by the runtime's code
 python3 models/au/build_dataset.py         # teacher labels + our crops -> .cache/au (~7 min, 2 cores)
 python3 models/au/splits.py                # identity-disjoint split
-bash models/au/synth/build.sh              # synthetic faces with exact labels -> .cache/au/synth (~25 min)
+bash models/au/synth/build.sh              # synthetic faces with exact labels -> .cache/au/synth (~45 min)
 python3 models/au/train_au.py              # -> models/au24.onnx, metrics, test vectors ({m['epochs']} epochs)
 python3 models/au/quantize.py              # -> models/au24.int8.onnx (the runtime default)
 python3 models/au/export_val_labels.py && node models/au/eval_stability.js   # 1€ filter stability

@@ -163,9 +163,11 @@ def test_vectors(model, count=3):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--epochs", type=int, default=20)
-    ap.add_argument("--synth-fraction", type=float, default=0.4, help="share of each batch from the synthetic set")
-    ap.add_argument("--dead-weight", type=float, default=0.0,
-                    help="weight of the teacher's ~0 on TEACHER_DEAD AUs, relative to a measured AU (0: left out)")
+    ap.add_argument("--synth-fraction", type=float, default=0.5, help="share of each batch from the synthetic set")
+    ap.add_argument("--synth-weight", type=float, default=2.0,
+                    help="weight of a synthetic sample's AUs: the net tells the domains apart, and without it keeps the teacher's habits")
+    ap.add_argument("--dead-weight", type=float, default=0.15,
+                    help="weight of the teacher's ~0 on TEACHER_DEAD AUs (a measured AU's is 1 to 3; 0: left out)")
     ap.add_argument("--batch", type=int, default=128)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--width", type=float, default=1.0)
@@ -199,7 +201,7 @@ def main():
     # On real faces the teacher's 0 for a dead AU is right for most (neutral, smiling) and wrong for
     # the few that make the expression: --dead-weight > 0 keeps a weak pull toward 0 there, against
     # false activations on real faces; 0 leaves those AUs to the synthetic faces alone.
-    teacher_w = weights * torch.from_numpy(np.where(TEACHER_MASK > 0, 1.0, args.dead_weight).astype(np.float32))
+    teacher_w = torch.where(torch.from_numpy(TEACHER_MASK) > 0, weights, torch.tensor(args.dead_weight))
 
     model = AuNet(args.width)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
@@ -217,7 +219,7 @@ def main():
             sidx = np.sort(synth_order[b])
             x = torch.from_numpy(np.concatenate([crops[idx], synth["crops"][sidx]])).permute(0, 3, 1, 2).float() / 255
             y = torch.from_numpy(np.concatenate([labels[idx], synth["labels"][sidx]]))
-            w = torch.cat([teacher_w.expand(len(idx), -1), torch.ones(len(sidx), 24)])
+            w = torch.cat([teacher_w.expand(len(idx), -1), torch.full((len(sidx), 24), args.synth_weight)])
             x, y = augment(x, y, gen)
             loss = (((model(x) - y) ** 2) * w).sum(1).mean()
             opt.zero_grad()
@@ -241,7 +243,7 @@ def main():
     out = {"validation": best[2], "validation_by_source": by_source(model, data, va, train_mean),
            "label_sources": label_sources(args.dead_weight),
            "synthetic_train_samples": int(len(synth["labels"])), "synth_fraction": args.synth_fraction,
-           "dead_weight": args.dead_weight,
+           "dead_weight": args.dead_weight, "synth_weight": args.synth_weight,
            "jitter_sum_abs_delta_per_frame": jitter(model, data, va),
            "input": [3, INPUT, INPUT], "epochs": args.epochs, "train_samples": int(len(tr)),
            "parameters": int(sum(p.numel() for p in model.parameters())),

@@ -4,7 +4,8 @@
 // (LINEAR). The head node and pivot are the rig's (avatarRig.js); where the rig turns the head about
 // an estimated neck instead of the node's origin, a `translation` channel comes with the rotation.
 // Face gaps follow faceGaps.js (hold, then ease to neutral). Browser and Node alike (gltf-transform
-// WebIO, bytes in, bytes out); meshopt-compressed avatars are read and written back compressed.
+// WebIO, bytes in, bytes out). The file is plain core glTF by default (Blender and assimp read no
+// meshopt), meshopt-compressed on request (`compress: 'meshopt'`): gltfPackaging.js.
 //
 //   const glb = await exportAnimationGlb({ avatar: bytes, frames: doc.frames, fps: doc.source.fps });
 import { Logger, MathUtils, WebIO, getBounds } from '@gltf-transform/core';
@@ -15,6 +16,7 @@ import { loadBytes } from './assets.js';
 import { AvatarError } from './avatarError.js';
 import { headNodeRank, resolveMorphTargets } from './avatarMorphNames.js';
 import { fillFaceGaps } from './faceGaps.js';
+import { checkCompression, packGltf } from './gltfPackaging.js';
 
 export { AvatarError };
 /** Largest avatar accepted, as the rig's DEFAULT_MAX_AVATAR_BYTES (avatarRig.js, not imported: no three.js here). */
@@ -226,13 +228,15 @@ function addChannel(doc, anim, input, node, path, values, type) {
 }
 
 /**
- * @param {{ avatar?: Uint8Array|ArrayBuffer|URL|string, frames: object[], fps?: number, name?: string, mirror?: boolean, maxBytes?: number }} opts
+ * @param {{ avatar?: Uint8Array|ArrayBuffer|URL|string, frames: object[], fps?: number, name?: string, mirror?: boolean, maxBytes?: number, compress?: 'none'|'meshopt' }} opts
  *   `avatar`: .glb bytes or a URL (default: public/avatars/aumotion-head.glb); `frames`: the
  *   `aumotion track` frames (an array or any iterable); `fps`: used for key times when frame times are missing or not increasing;
- *   `mirror`: the avatar as the subject's reflection; `maxBytes`: the avatar size limit (default MAX_AVATAR_BYTES).
+ *   `mirror`: the avatar as the subject's reflection; `maxBytes`: the avatar size limit (default MAX_AVATAR_BYTES);
+ *   `compress`: 'none' (default: core glTF, no required extension; every glTF tool opens it) or 'meshopt'.
  * @returns {Promise<Uint8Array>} the .glb: the avatar (its own animations removed) + one Animation `name`
  */
-export async function exportAnimationGlb({ avatar, frames, fps = 0, name = 'aumotion', mirror = false, maxBytes }) {
+export async function exportAnimationGlb({ avatar, frames, fps = 0, name = 'aumotion', mirror = false, maxBytes, compress = 'none' }) {
+  checkCompression(compress);
   if (frames && !Array.isArray(frames) && typeof frames[Symbol.iterator] === 'function') frames = Array.from(frames); // e.g. TrackRecording.frames()
   if (!Array.isArray(frames) || !frames.length) throw Object.assign(new Error('no frames to export'), { code: 'NO_FRAMES' });
   const doc = await readAvatar(await loadBytes(avatar ?? DEFAULT_AVATAR_URL, 'avatar'), { maxBytes });
@@ -248,6 +252,7 @@ export async function exportAnimationGlb({ avatar, frames, fps = 0, name = 'aumo
     addChannel(doc, anim, input, node, 'rotation', keys.rotation, 'VEC4');
     if (!pivotIsOrigin) addChannel(doc, anim, input, node, 'translation', keys.position, 'VEC3');
   }
+  packGltf(doc, compress);
   const io = await getIO();
   return io.writeBinary(doc);
 }

@@ -412,22 +412,25 @@ export class AumotionAvatarElement extends HTMLElement {
   }
 
   /**
-   * A download of the last processed video: 'glb' (the avatar with its animation), 'json' (the
-   * `aumotion track` document) or 'csv'. Resolves a Blob.
+   * A download of the last processed video: 'glb' (the avatar with its animation; plain glTF that
+   * every tool opens, or `{ compress: 'meshopt' }`), 'json' (the `aumotion track` document) or 'csv'.
+   * Resolves a Blob.
    * @param {'glb'|'json'|'csv'} format
+   * @param {{ compress?: 'none'|'meshopt' }} [options]
    * @returns {Promise<Blob>}
    */
-  async download(format) {
+  async download(format, { compress = 'none' } = {}) {
     if (!this.recording) throw this._fail('NO_VIDEO', 'Process a video first.');
-    if (format === 'glb') return this.pipeline.download('glb', { avatar: await this.avatarBytes(), mirror: this.mirror });
+    if (format === 'glb') return this.pipeline.download('glb', { avatar: await this.avatarBytes(), mirror: this.mirror, compress });
     return this.pipeline.download(format);
   }
 
   /**
-   * Same as download('glb').
+   * Same as download('glb', options).
+   * @param {{ compress?: 'none'|'meshopt' }} [options]
    * @returns {Promise<Blob>}
    */
-  exportGlb() { return this.download('glb'); }
+  exportGlb(options) { return this.download('glb', options); }
 
   // ---- errors & teardown -----------------------------------------------------------------------
 

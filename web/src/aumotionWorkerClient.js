@@ -127,9 +127,10 @@ export class AumotionWorker {
 
   /**
    * The last processed video as a Blob: 'json' (the `aumotion track` document), 'csv', or 'glb'
-   * (`extra.avatar`: the avatar's bytes, `extra.mirror`); 'frames' resolves the JSON frames.
+   * (`extra.avatar`: the avatar's bytes, `extra.mirror`, `extra.compress`: 'none' or 'meshopt');
+   * 'frames' resolves the JSON frames.
    * @param {'json'|'csv'|'glb'|'frames'} format
-   * @param {{ avatar?: Uint8Array, mirror?: boolean }} [extra]
+   * @param {{ avatar?: Uint8Array, mirror?: boolean, compress?: 'none'|'meshopt' }} [extra]
    * @returns {Promise<any>} a Blob ('json', 'csv', 'glb') or the frames (an array of TrackFrame)
    */
   download(format, extra = {}) { return this._call('download', { format, ...extra }).promise; }

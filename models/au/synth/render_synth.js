@@ -3,7 +3,7 @@
 // Chromium (three.js, SwiftShader), every random choice drawn here from one seeded generator, so a
 // set is reproducible from its seed and count.
 //
-//   node models/au/synth/render_synth.js --set train            # 9,000 renders -> .cache/au/synth/train/
+//   node models/au/synth/render_synth.js --set train            # 18,000 renders -> .cache/au/synth/train/
 //   node models/au/synth/render_synth.js --set val                   # one-AU ramps on held-out identities
 //
 // Writes <set>/images/<i>.jpg and <set>/samples.jsonl (one line per image: the spec, the 24 AU
@@ -184,7 +184,7 @@ async function main() {
   const args = process.argv.slice(2);
   const opt = (name, dflt) => { const i = args.indexOf(name); return i >= 0 ? args[i + 1] : dflt; };
   const set = opt('--set', 'train');
-  const count = Number(opt('--count', set === 'train' ? 9000 : 0));
+  const count = Number(opt('--count', set === 'train' ? 18000 : 0));
   const seed = Number(opt('--seed', 1));
   const identities = Number(opt('--identities', 6));
   const start = Number(opt('--start', 0));

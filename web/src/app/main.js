@@ -215,12 +215,14 @@ function showRecordedReadout(i) {
   $('angles').textContent = Array.from(c.yawPitchRoll.subarray(i * 3, i * 3 + 3), (v) => `${v.toFixed(0)}°`).join(' / ');
 }
 
-for (const [id, format] of [['dl-glb', 'glb'], ['dl-json', 'json'], ['dl-csv', 'csv']]) {
+// .glb: plain glTF (Blender, assimp, any engine) or meshopt-compressed (three.js, Babylon.js; smaller)
+for (const [id, format, options, file] of [['dl-glb', 'glb', {}, 'aumotion.glb'], ['dl-glb-meshopt', 'glb', { compress: 'meshopt' }, 'aumotion-meshopt.glb'],
+  ['dl-json', 'json', {}, 'aumotion.json'], ['dl-csv', 'csv', {}, 'aumotion.csv']]) {
   $(id).addEventListener('click', async () => {
     $(id).disabled = true;
     try {
-      const blob = await avatar.download(format);
-      const a = Object.assign(document.createElement('a'), { href: URL.createObjectURL(blob), download: `aumotion.${format}` });
+      const blob = await avatar.download(format, options);
+      const a = Object.assign(document.createElement('a'), { href: URL.createObjectURL(blob), download: file });
       a.click();
       setTimeout(() => URL.revokeObjectURL(a.href), 10_000);
     } catch (err) {

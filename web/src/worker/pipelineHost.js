@@ -87,14 +87,15 @@ export function createPipelineHost(post) {
 
     /**
      * Downloads of the last processed video as a Blob: 'json' (the `aumotion track` document), 'csv',
-     * or 'glb' (`avatar` bytes + the animation; `mirror` as the avatar shows it); 'frames': JSON frames.
+     * or 'glb' (`avatar` bytes + the animation; `mirror` as the avatar shows it; `compress` 'none' or
+     * 'meshopt', see gltfPackaging.js); 'frames': JSON frames.
      */
-    async download({ format, avatar, mirror = false }) {
+    async download({ format, avatar, mirror = false, compress = 'none' }) {
       if (!recording) throw new Error('aumotion: no processed video yet');
       if (format === 'json') return new Blob([...recording.jsonChunks()], { type: 'application/json' });
       if (format === 'csv') return new Blob([trackToCsv({ frames: recording.frames() })], { type: 'text/csv' });
       if (format === 'glb') {
-        const glb = await exportAnimationGlb({ avatar, frames: Array.from(recording.frames()), fps: recording.source.fps, mirror });
+        const glb = await exportAnimationGlb({ avatar, frames: Array.from(recording.frames()), fps: recording.source.fps, mirror, compress });
         return new Blob([glb], { type: 'model/gltf-binary' });
       }
       if (format === 'frames') return Array.from(recording.frames());

@@ -1,0 +1,10 @@
+import { readFileSync, writeFileSync } from 'node:fs';
+import { WebIO } from '@gltf-transform/core';
+import { ALL_EXTENSIONS } from '@gltf-transform/extensions';
+import { MeshoptDecoder } from 'meshoptimizer/decoder';
+await MeshoptDecoder.ready;
+const io = new WebIO().registerExtensions(ALL_EXTENSIONS).registerDependencies({ 'meshopt.decoder': MeshoptDecoder });
+const doc = await io.readBinary(readFileSync('public/avatars/aumotion-head.glb'));
+for (const e of doc.getRoot().listExtensionsUsed()) if (e.extensionName === 'EXT_meshopt_compression') e.dispose();
+console.log(doc.getRoot().listExtensionsUsed().map(e => e.extensionName + (e.isRequired() ? '(req)' : '')));
+writeFileSync('/tmp/plain.glb', await io.writeBinary(doc));

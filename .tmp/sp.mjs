@@ -1,0 +1,14 @@
+import { readFileSync } from 'node:fs';
+import { exportAnimationGlb } from '../web/src/animationExporter.js';
+const frames = [{ index: 0, time: 0, face: true, aus: new Array(24).fill(0.2), pose: { quaternion: [0, 0, 0, 1] } }, { index: 1, time: 0.1, face: true, aus: new Array(24).fill(0.3), pose: { quaternion: [0, 0, 0, 1] } }];
+const glb = await exportAnimationGlb({ frames, fps: 10 });
+const len = new DataView(glb.buffer, glb.byteOffset).getUint32(12, true);
+const json = JSON.parse(new TextDecoder().decode(glb.subarray(20, 20 + len)));
+const p = json.meshes[0].primitives[0];
+console.log(glb.length, json.extensionsRequired, json.extensionsUsed, JSON.stringify(json.accessors[p.targets[0].POSITION]).slice(0, 300));
+const nonSparse = json.meshes.flatMap((m) => m.primitives.flatMap((p) => (p.targets ?? []).map((t) => json.accessors[t.POSITION]))).filter((a) => !a.sparse);
+console.log('non-sparse targets', nonSparse.length, nonSparse.slice(0, 2).map((a) => JSON.stringify(a).slice(0, 200)));
+const again = await exportAnimationGlb({ avatar: glb, frames, fps: 10, compress: 'meshopt' });
+const { default: validator } = await import('gltf-validator');
+const rep = await validator.validateBytes(again);
+console.log(again.length, rep.issues.numErrors, JSON.stringify(rep.issues.messages.slice(0, 3)));
