@@ -347,6 +347,21 @@ describe('aumotion export', () => {
     return validateGlb(bytes).then((r) => assert.equal(r.issues.numErrors, 0, JSON.stringify(r.issues.messages.slice(0, 5))));
   }
 
+  test('--compress: plain by default, meshopt on request, anything else is a usage error', async () => {
+    const trackPath = join(dir, 'compress.json');
+    writeFileSync(trackPath, JSON.stringify(syntheticTrack(6, 30)));
+    const plain = join(dir, 'plain-out.glb'), small = join(dir, 'meshopt-out.glb');
+    assert.equal(run('export', trackPath, '-o', plain).status, 0);
+    assert.equal(run('export', trackPath, '-o', small, '--compress', 'meshopt').status, 0);
+    await checkGlb(plain, 6);
+    await checkGlb(small, 6);
+    assert.deepEqual(glbJson(readFileSync(plain)).extensionsRequired ?? [], []);
+    assert.ok(glbJson(readFileSync(small)).extensionsRequired.includes('EXT_meshopt_compression'));
+    const r = run('export', trackPath, '-o', join(dir, 'x.glb'), '--compress', 'zip');
+    assert.equal(r.status, 2);
+    assert.match(r.stderr, /--compress takes none or meshopt/);
+  });
+
   test('bad avatar or input: exit 1 with a message, no output file; usage: exit 2', async () => {
     const trackPath = join(dir, 'track.json');
     writeFileSync(trackPath, JSON.stringify(syntheticTrack(5, 30)));
