@@ -13,7 +13,7 @@ import { decodeFrames, probe } from '../../web/src/node/ffmpegSource.js';
 
 const ROOT = join(fileURLToPath(new URL('.', import.meta.url)), '..', '..');
 const VIDEOS = join(ROOT, '..', 'shared', 'data', 'videos');
-const SETTINGS = [null, DEFAULT_SMOOTHING, { minCutoff: 1.5, beta: 1.5 }, { minCutoff: 0.5, beta: 3.0 }, { minCutoff: 0.3, beta: 3.0 }, { minCutoff: 0.4, beta: 2.0 }];
+const SETTINGS = [null, DEFAULT_SMOOTHING, { minCutoff: 1.5, beta: 1.5 }, { minCutoff: 0.5, beta: 3.0 }, { minCutoff: 0.3, beta: 3.0 }, { minCutoff: 0.4, beta: 2.0 }, { minCutoff: 0.15, beta: 4.0 }, { minCutoff: 0.2, beta: 3.0 }];
 
 async function rawSequence(pipeline, clip) {
   pipeline.reset();

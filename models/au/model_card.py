@@ -125,7 +125,8 @@ gradients, clutter, noise), blur, gain, contrast, noise, grey and JPEG quality 0
 headless Chromium. Expressions: neutral, one of our AUs, or a few at once, plus ARKit shapes we do not output
 (mouthFunnel, eyeSquint, cheekSquint, browInnerUp, ...) as distractors labelled 0. Every render goes through the
 real tracker (detector, else the SDM from a landmark box on the drawn eyes, as a tracked frame starts) and the
-runtime's crop: {m['synthetic_train_samples']:,} training crops; each batch is {round(100 * m['synth_fraction'])} % synthetic.
+runtime's crop: {m['synthetic_train_samples']:,} training crops; each batch is {round(100 * m['synth_fraction'])} % synthetic, its labels
+weighted {m.get('synth_weight', 1):g}× (the net tells the two domains apart, and with equal weight keeps the teacher's habits on them).
 Validation: 6 identities from a seed range never drawn for training, each AU ramped alone (below).
 Terms: anny's code is Apache-2.0 and its MakeHuman mesh and Face Units targets are CC0 1.0; the renders and
 the crops are the project's own.

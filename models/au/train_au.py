@@ -166,15 +166,15 @@ def main():
     ap.add_argument("--synth-fraction", type=float, default=0.5, help="share of each batch from the synthetic set")
     ap.add_argument("--synth-weight", type=float, default=2.0,
                     help="weight of a synthetic sample's AUs: the net tells the domains apart, and without it keeps the teacher's habits")
-    ap.add_argument("--dead-weight", type=float, default=0.15,
-                    help="weight of the teacher's ~0 on TEACHER_DEAD AUs (a measured AU's is 1 to 3; 0: left out)")
+    ap.add_argument("--dead-weight", type=float, default=0.2,
+                    help="the teacher's ~0 on TEACHER_DEAD AUs counts this fraction of the AU's weight (0: left out)")
     ap.add_argument("--batch", type=int, default=128)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--width", type=float, default=1.0)
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--out", default=str(ROOT / "models" / "au24.onnx"))
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (1, as shipped: the same run gives the same weights)")
     args = ap.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -201,7 +201,7 @@ def main():
     # On real faces the teacher's 0 for a dead AU is right for most (neutral, smiling) and wrong for
     # the few that make the expression: --dead-weight > 0 keeps a weak pull toward 0 there, against
     # false activations on real faces; 0 leaves those AUs to the synthetic faces alone.
-    teacher_w = torch.where(torch.from_numpy(TEACHER_MASK) > 0, weights, torch.tensor(args.dead_weight))
+    teacher_w = weights * torch.from_numpy(np.where(TEACHER_MASK > 0, 1.0, args.dead_weight).astype(np.float32))
 
     model = AuNet(args.width)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
