@@ -9,8 +9,8 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { existsSync } from 'node:fs';
 import { join } from 'node:path';
-import { AU_NAMES } from '../web/src/auNames.js';
-import { labelsOf, trainSpecs, unitsOf, valSpecs } from '../models/au/synth/render_synth.js';
+import { AU_NAMES, arkitShapesOf } from '../web/src/auNames.js';
+import { labelsOf, trainSpecs, valSpecs } from '../models/au/synth/render_synth.js';
 import { EXPRESSION_UNITS } from '../models/au/synth/build_synth_head.js';
 import { ROOT } from './helpers/fixtures.js';
 
@@ -27,7 +27,7 @@ test('labels: a sided AU is its Face Unit, an unsided one the mean of Left and R
   assert.equal(y[AU.noseSneer], 0.75);
   // shapes we do not output label nothing
   assert.equal(y.reduce((s, v) => s + v, 0), 0.8 + 0.75);
-  for (const au of AU_NAMES) for (const u of unitsOf(au)) assert.ok(EXPRESSION_UNITS.includes(u), `${au} needs Face Unit ${u}`);
+  for (const au of AU_NAMES) for (const u of arkitShapesOf(au)) assert.ok(EXPRESSION_UNITS.includes(u), `${au} needs Face Unit ${u}`);
 });
 
 test('training specs: reproducible from the seed, labels in 0..1, exclusive AUs never together', () => {

@@ -36,7 +36,7 @@ import { ALL_EXTENSIONS } from '@gltf-transform/extensions';
 import { dedup, meshopt, prune, weld } from '@gltf-transform/functions';
 import { MeshoptDecoder, MeshoptEncoder } from 'meshoptimizer';
 import jpeg from 'jpeg-js';
-import { AU_NAMES } from '../../web/src/auNames.js';
+import { ARKIT_SPLIT_AUS, AU_NAMES, arkitShapesOf } from '../../web/src/auNames.js';
 
 const ROOT = join(dirname(fileURLToPath(import.meta.url)), '..', '..');
 const OUTPUT = join(ROOT, 'public', 'avatars', 'aumotion-head.glb');
@@ -46,8 +46,8 @@ const WHEEL = `anny-${ANNY_VERSION}-py3-none-any.whl`;
 const WHEEL_SHA256 = 'bad70bdc2be0dfa9880d60129c3a1339678f08f493184f637dc2825c3e27b8d2';
 export const DATA = 'anny/data/';
 
-// Our 24 AU ids (web/src/auNames.js) are the target names; an unsided AU sums anny's Left + Right.
-const UNSIDED = new Set(['mouthUpperUp', 'mouthLowerDown', 'mouthFrown', 'noseSneer']);
+// Our 24 AU ids (web/src/auNames.js) are the target names; an unsided AU sums anny's Left + Right
+// (ARKIT_SPLIT_AUS).
 
 const DM = 0.1; // MakeHuman decimetres -> metres
 const CUT_LOOP_START = 1522; // base.obj vertex on the front midline of the edge loop at the base of the neck (y = 5.48 dm)
@@ -315,7 +315,7 @@ function buildAuDeltas(targets, obj, groups) {
     return name.endsWith('Left') ? base + 'Right' : base + 'Left';
   };
   const aus = AU_NAMES.map((au) => {
-    const sources = UNSIDED.has(au) ? [au + 'Left', au + 'Right'] : [au];
+    const sources = arkitShapesOf(au);
     const sum = new Map();
     for (const s of sources) {
       for (const [i, d] of targets[file(s)]) {
@@ -525,7 +525,7 @@ function auTargetSet({ zip, obj, keptAll, eyes }) {
   const needed = new Set();
   for (const au of AU_NAMES) {
     const base = au.replace(/(Left|Right)$/, '');
-    if (base !== au || UNSIDED.has(au)) needed.add(base + 'Left').add(base + 'Right'); // both sides, for the side check
+    if (base !== au || ARKIT_SPLIT_AUS.has(au)) needed.add(base + 'Left').add(base + 'Right'); // both sides, for the side check
     else needed.add(au);
   }
   for (const name of [...needed].sort()) targets[name] = readFaceUnit(zip, obj, name);

@@ -6,3 +6,10 @@ export const AU_NAMES = Object.freeze([
   'jawForward', 'mouthUpperUp', 'mouthLowerDown', 'mouthFrown', 'mouthPucker', 'cheekPuff', 'noseSneer',
 ]);
 export const AU_COUNT = AU_NAMES.length;
+
+// Our unsided ids that ARKit splits into a Left and a Right shape (mouthUpperUpLeft + ...Right):
+// an avatar's or a renderer's pair carries the AU together.
+export const ARKIT_SPLIT_AUS = new Set(['mouthUpperUp', 'mouthLowerDown', 'mouthFrown', 'noseSneer']);
+
+/** The ARKit shape names of one AU id: the id itself, or its Left and Right shapes. */
+export const arkitShapesOf = (au) => (ARKIT_SPLIT_AUS.has(au) ? [au + 'Left', au + 'Right'] : [au]);

@@ -5,10 +5,7 @@
 // suffixes, VRoid "perfect sync" capitalisation (`EyeBlinkLeft`), and exporter prefixes
 // (`blendShape1.eyeBlinkLeft`, `Face|jawOpen`). Names are compared in one canonical form, so the
 // rig and the glTF exporter bind exactly the same targets.
-import { AU_NAMES } from './auNames.js';
-
-// Our unsided ids that ARKit splits into a Left and a Right shape (both get the AU's value).
-const SPLIT_IN_ARKIT = new Set(['mouthUpperUp', 'mouthLowerDown', 'mouthFrown', 'noseSneer']);
+import { ARKIT_SPLIT_AUS, AU_NAMES } from './auNames.js';
 
 /** Canonical form: the last path segment, lower case, letters and digits, `_l`/`.L`/`L` -> `left`. */
 export function canonicalMorphName(name) {
@@ -25,7 +22,7 @@ export function canonicalMorphName(name) {
 /** The canonical names that can carry one AU id, best first (each an array of names to set together). */
 export function morphCandidates(auId) {
   const own = [canonicalMorphName(auId)];
-  if (!SPLIT_IN_ARKIT.has(auId)) return [own];
+  if (!ARKIT_SPLIT_AUS.has(auId)) return [own]; // the split pair gets the AU's value on both
   const lc = canonicalMorphName(auId);
   return [own, [lc + 'left', lc + 'right']];
 }

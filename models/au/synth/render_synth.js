@@ -18,13 +18,12 @@
 import { appendFileSync, existsSync, mkdirSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { dirname, join } from 'node:path';
 import { fileURLToPath } from 'node:url';
-import { AU_NAMES } from '../../../web/src/auNames.js';
+import { AU_NAMES, arkitShapesOf } from '../../../web/src/auNames.js';
 import { SYNTH_HEAD } from './build_synth_head.js';
 import { launchChromium, serveRepo } from '../../../tests/helpers/browser.js';
 
 const ROOT = join(dirname(fileURLToPath(import.meta.url)), '..', '..', '..');
 const OUT = join(ROOT, '.cache', 'au', 'synth');
-const UNSIDED = new Set(['mouthUpperUp', 'mouthLowerDown', 'mouthFrown', 'noseSneer']);
 const VAL_SEED = 900001; // val identities come from their own seed range, never drawn for train
 const RAMP = [0, 0, 1 / 6, 2 / 6, 3 / 6, 4 / 6, 5 / 6, 1, 1, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 0];
 
@@ -37,12 +36,9 @@ const normal = (r, sd) => sd * Math.sqrt(-2 * Math.log(1 - r())) * Math.cos(2 * 
 const pick = (r, arr) => arr[Math.floor(r() * arr.length)];
 const clampAbs = (x, m) => Math.max(-m, Math.min(m, x));
 
-/** The Face Units one of our AU ids drives (unsided ids drive both sides). */
-export const unitsOf = (au) => (UNSIDED.has(au) ? [au + 'Left', au + 'Right'] : [au]);
-
 /** Our 24 labels from the unit weights: a sided AU is its unit, an unsided one the mean of both. */
 export function labelsOf(weights) {
-  return AU_NAMES.map((au) => { const u = unitsOf(au); return u.reduce((s, n) => s + (weights[n] ?? 0), 0) / u.length; });
+  return AU_NAMES.map((au) => { const u = arkitShapesOf(au); return u.reduce((s, n) => s + (weights[n] ?? 0), 0) / u.length; });
 }
 
 // Shapes we do not output, drawn as distractors (their look overlaps ours: funnel vs pucker, squint vs blink).
@@ -57,7 +53,7 @@ const EXCLUSIVE = [['jawLeft', 'jawRight'], ['eyeBlinkLeft', 'eyeWideLeft'], ['e
 const excludes = (a, b) => EXCLUSIVE.some(([x, y]) => (x === a && y === b) || (x === b && y === a));
 
 function setAu(weights, r, au, w) {
-  const units = unitsOf(au);
+  const units = arkitShapesOf(au);
   // unsided AUs: mostly symmetric, sometimes one side stronger (real faces are not symmetric)
   const asym = units.length === 2 ? clampAbs(normal(r, 0.15), 0.5) : 0;
   units.forEach((u, i) => { weights[u] = Math.max(0, Math.min(1, w * (1 + (i ? -asym : asym)))); });
@@ -169,7 +165,7 @@ export function valSpecs(identities, targets) {
       const base = { yaw: normal(r, 8), pitch: normal(r, 5), roll: normal(r, 3) };
       RAMP.forEach((w, f) => {
         const expression = {};
-        for (const u of unitsOf(au)) expression[u] = w;
+        for (const u of arkitShapesOf(au)) expression[u] = w;
         const swing = Math.sin((2 * Math.PI * f) / RAMP.length);
         const pose = { yaw: base.yaw + 6 * swing, pitch: base.pitch + 3 * Math.cos((2 * Math.PI * f) / RAMP.length), roll: base.roll };
         specs.push({ i: specs.length, identity: VAL_SEED + id, ramp_au: k, ramp_weight: w, frame: f, ...look, pose,
