@@ -1,4 +1,6 @@
 """The AU training set (.cache/au/, made by build_dataset.py and split by splits.py) in memory."""
+from pathlib import Path
+
 import numpy as np
 
 from splits import load
@@ -20,7 +22,6 @@ def load_dataset():
 
 def load_synth(which):
     """The synthetic set (models/au/synth/build_synth_dataset.py): crops and exact labels, or None."""
-    from pathlib import Path
     d = Path(__file__).resolve().parents[2] / ".cache" / "au" / "synth" / which
     if not (d / "meta.npz").exists():
         return None

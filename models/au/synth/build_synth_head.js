@@ -66,8 +66,7 @@ function eyeMotion(obj, helper, deltas) {
 
 /** The target relative to the neck joint: age and height targets move the whole head (a child is
  * shorter), which would move it off the Head node's pivot and tear the neck cap. */
-function relativeToNeck(obj, deltas, vertices) {
-  const neck = obj.faces.filter((f) => f.group === 'joint-neck').flatMap((f) => f.v);
+function relativeToNeck(deltas, neck, vertices) {
   const shift = mean3(neck.map((i) => deltas.get(i) ?? [0, 0, 0]));
   if (Math.hypot(...shift) < 1e-6) return deltas;
   const out = new Map();
@@ -79,9 +78,11 @@ export function synthTargetSet({ zip, obj, keptAll, eyes, eyeHelpers }) {
   const keep = (map) => { const out = new Map(); for (const [i, d] of map) if (keptAll.has(i) && !eyes.has(i)) out.set(i, d); return out; };
   const targets = EXPRESSION_UNITS.map((name) => ({ name, deltas: keep(readFaceUnit(zip, obj, name)) }));
   const eyeMotions = {};
+  const neck = obj.faces.filter((f) => f.group === 'joint-neck').flatMap((f) => f.v);
+  const moving = [...keptAll, ...eyeHelpers.left, ...eyeHelpers.right]; // what a head-wide shift must move
   for (const rel of identityNames(zip)) {
     const text = gunzipSync(zip.read(`${DATA}mpfb2/targets/${rel}`)).toString('utf8');
-    const deltas = relativeToNeck(obj, parseTarget(text, obj.vertexCount, rel), [...keptAll, ...eyeHelpers.left, ...eyeHelpers.right]);
+    const deltas = relativeToNeck(parseTarget(text, obj.vertexCount, rel), neck, moving);
     const name = `id:${rel.replace(/\.target\.gz$/, '')}`;
     const kept = keep(deltas);
     if (kept.size === 0) continue;

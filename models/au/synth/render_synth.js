@@ -20,6 +20,7 @@ import { dirname, join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { AU_NAMES, arkitShapesOf } from '../../../web/src/auNames.js';
 import { SYNTH_HEAD } from './build_synth_head.js';
+import { rng } from './random.js';
 import { launchChromium, serveRepo } from '../../../tests/helpers/browser.js';
 
 const ROOT = join(dirname(fileURLToPath(import.meta.url)), '..', '..', '..');
@@ -27,10 +28,6 @@ const OUT = join(ROOT, '.cache', 'au', 'synth');
 const VAL_SEED = 900001; // val identities come from their own seed range, never drawn for train
 const RAMP = [0, 0, 1 / 6, 2 / 6, 3 / 6, 4 / 6, 5 / 6, 1, 1, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 0];
 
-/** mulberry32: a small seeded generator (the same in the page), uniform in [0, 1). */
-export function rng(seed) {
-  return () => { seed |= 0; seed = (seed + 0x6D2B79F5) | 0; let t = Math.imul(seed ^ (seed >>> 15), 1 | seed); t = (t + Math.imul(t ^ (t >>> 7), 61 | t)) ^ t; return ((t ^ (t >>> 14)) >>> 0) / 4294967296; };
-}
 const uniform = (r, a, b) => a + (b - a) * r();
 const normal = (r, sd) => sd * Math.sqrt(-2 * Math.log(1 - r())) * Math.cos(2 * Math.PI * r());
 const pick = (r, arr) => arr[Math.floor(r() * arr.length)];
