@@ -2,12 +2,13 @@
 """Train the compact AU regressor (24 action units, 0..1) from two label sources.
 
     python3 models/au/build_dataset.py        # teacher labels + our crops -> .cache/au/
-    python3 models/au/synth/...               # synthetic faces with exact labels (see MODEL_CARD_au24.md)
+    bash models/au/synth/build.sh             # synthetic faces with exact labels -> .cache/au/synth/
     python3 models/au/train_au.py             # -> models/au24.onnx + models/au24.metrics.json
 
 * The teacher (MediaPipe's blendshapes on real photos and clips) supervises the AUs it measures;
-  on TEACHER_DEAD it outputs ~0 whatever the face does, so those AUs get no teacher loss at all
-  (a teacher 0 on a real nose wrinkle would teach the net that nose wrinkles are not noseSneer).
+  on TEACHER_DEAD it outputs ~0 whatever the face does, so there its labels only pull weakly
+  toward 0 (--dead-weight): at full weight a teacher 0 on a real nose wrinkle would teach the net
+  that nose wrinkles are not noseSneer, without it the net fires on ordinary real faces.
 * Synthetic faces (anny/MakeHuman heads rendered with known blendshape weights, models/au/synth/)
   supervise all 24 with exact, one-AU-at-a-time labels. Each batch mixes both (--synth-fraction).
 
@@ -35,7 +36,7 @@ from dataset import load_dataset, load_synth  # noqa: E402
 
 INPUT = 96
 # AUs the teacher does not measure (its std on real data is ~0, or it misses the expression: see
-# the model card); learned from the synthetic faces alone.
+# the model card); learned from the synthetic faces, the teacher's 0 only a weak negative.
 TEACHER_DEAD = ("jawLeft", "jawRight", "jawForward", "mouthFrown", "cheekPuff", "noseSneer")
 TEACHER_MASK = np.array([0.0 if n in TEACHER_DEAD else 1.0 for n in AU_NAMES], np.float32)
 
@@ -208,7 +209,6 @@ def main():
     steps = args.epochs * math.ceil(len(tr) / n_real)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=steps, pct_start=0.15)
     vcrops, vlabels = crops[va], labels[va]
-    best = None
     for epoch in range(args.epochs):
         model.train()
         order = tr[torch.randperm(len(tr), generator=gen).numpy()]
@@ -235,12 +235,10 @@ def main():
         print(f"epoch {epoch}: train weighted loss {total / len(order):.4f}  val loss {m['loss_sum_sq']:.4f} "
               f"(teacher-measured AUs {teacher_loss:.4f}, baseline {m['baseline_train_mean_loss']:.4f})  "
               f"synthetic val {synth_loss:.4f}  {time.time() - te:.0f}s", flush=True)
-        # the last epoch ships (one-cycle schedule): no choice made on the validation sets, whose
-        # synthetic ramps are the model card's held-out one-AU test
-        best = (m["loss_sum_sq"], {k: v.clone() for k, v in model.state_dict().items()}, m)
-    model.load_state_dict(best[1])
+    # the last epoch ships (one-cycle schedule): no choice made on the validation sets, whose
+    # synthetic ramps are the model card's held-out one-AU test
     export_onnx(model, args.out)
-    out = {"validation": best[2], "validation_by_source": by_source(model, data, va, train_mean),
+    out = {"validation": m, "validation_by_source": by_source(model, data, va, train_mean),
            "label_sources": label_sources(args.dead_weight),
            "synthetic_train_samples": int(len(synth["labels"])), "synth_fraction": args.synth_fraction,
            "dead_weight": args.dead_weight, "synth_weight": args.synth_weight,
@@ -251,7 +249,7 @@ def main():
     Path(args.out).with_suffix(".metrics.json").write_text(json.dumps(out, indent=2) + "\n")
     Path(args.out).with_suffix(".testvectors.json").write_text(json.dumps(test_vectors(model)) + "\n")
     print(json.dumps({k: v for k, v in out.items() if k != "validation"}, indent=1))
-    print("val loss", best[0])
+    print("val loss", m["loss_sum_sq"])
 
 
 def label_sources(dead_weight):
