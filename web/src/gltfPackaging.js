@@ -1,11 +1,12 @@
 // How an exported glTF is packed. 'none' (the default): core glTF 2.0 only, no required extension,
 // so Blender, assimp, UniVRM and engines without meshopt or quantisation support open it: meshopt
-// buffers are written plain, quantised attributes are written as floats, and morph targets (which
-// move a few hundred of thousands of vertices each) as sparse accessors, which is how the plain
+// buffers are written plain, quantised attributes are written as floats, and morph targets (each
+// moves a few hundred of the thousands of vertices) as sparse accessors, which is how the plain
 // form stays small. 'meshopt': EXT_meshopt_compression + KHR_mesh_quantization (three.js with
 // MeshoptDecoder, Babylon.js; several times smaller), on request.
 //
 //   packGltf(doc, 'none' | 'meshopt');   // before io.writeBinary(doc) (an io with the meshopt encoder)
+import { Accessor } from '@gltf-transform/core';
 import { EXTMeshoptCompression, KHRMeshQuantization } from '@gltf-transform/extensions';
 
 /** The packing names the exporter, the CLI (`--compress`) and the page accept. */
@@ -33,8 +34,8 @@ export function packGltf(doc, compress = 'none') {
   const used = (name) => root.listExtensionsUsed().find((e) => e.extensionName === name);
   if (compress === 'meshopt') {
     // an avatar that came compressed keeps its own (quantised) encoding; another is compressed
-    // losslessly with meshopt's filters (no quantisation pass to redo its geometry)
-    // (its filters store normals as int8, which needs KHR_mesh_quantization)
+    // with meshopt's filters (no quantisation pass over its geometry), which store normals as int8
+    // and so need KHR_mesh_quantization
     if (!used(MESHOPT)) {
       doc.createExtension(EXTMeshoptCompression).setRequired(true).setEncoderOptions({ method: EXTMeshoptCompression.EncoderMethod.FILTER });
       if (!used(QUANTIZATION)) doc.createExtension(KHRMeshQuantization).setRequired(true);
@@ -52,7 +53,7 @@ function dequantize(doc) {
   const toFloat = (accessor) => {
     if (done.has(accessor)) return;
     done.add(accessor);
-    if (accessor.getComponentType() !== 5126) {
+    if (accessor.getComponentType() !== Accessor.ComponentType.FLOAT) {
       const n = accessor.getCount(), size = accessor.getElementSize(), out = new Float32Array(n * size), el = [];
       for (let i = 0; i < n; i++) out.set(accessor.getElement(i, el), i * size); // getElement denormalises
       accessor.setArray(out).setNormalized(false);
