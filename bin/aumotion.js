@@ -3,13 +3,15 @@
 // Exit codes: 0 all inputs processed, 1 at least one input failed (others still written), 2 usage.
 import { mkdirSync, readdirSync, readFileSync, renameSync, rmSync, statSync, writeFileSync } from 'node:fs';
 import { availableParallelism } from 'node:os';
-import { basename, extname, join } from 'node:path';
+import { basename, extname, join, resolve } from 'node:path';
+import { pathToFileURL } from 'node:url';
 import { createAumotion } from '../web/src/pipeline.js';
 import { trackFile } from '../web/src/node/trackFile.js';
 import { trackFiles } from '../web/src/node/trackPool.js';
 import { loadClip, measureThroughput, syntheticClip } from '../web/src/node/throughput.js';
 import { parseTrackDocument } from '../web/src/trackExport.js';
 import { COMPRESSION } from '../web/src/gltfPackaging.js';
+import { AumotionError, asAumotionError, fromErrorData } from '../web/src/aumotionError.js';
 
 const HELP = {
   track: `aumotion track <image|video|folder>... [-o out.json | -o dir/] [--csv] [--jobs N]
@@ -38,7 +40,16 @@ const BOOL_FLAGS = { '--csv': 'csv', '--mirror': 'mirror', '--json': 'json', '-h
 const OPTIONS = { track: ['out', 'csv', 'jobs'], export: ['out', 'avatar', 'mirror', 'compress'], bench: ['json'] };
 const MEDIA_EXT = /\.(mp4|m4v|mov|mkv|webm|avi|mpe?g|wmv|flv|ogv|3gp|gif|jpe?g|png|bmp|webp|tiff?)$/i;
 
-class UsageError extends Error {}
+// A mistake on the command line: exit 2 and the usage text (any other AumotionError: exit 1).
+class UsageError extends AumotionError {
+  constructor(message) { super('BAD_ARGUMENT', message); }
+}
+
+/** One line per failure: the message (it names the file), then the code in brackets for scripts. */
+function errorLine(err) {
+  const e = asAumotionError(err);
+  return `aumotion: ${e.message} [${e.code}]`;
+}
 
 function parseArgs(argv) {
   const [command, ...rest] = argv;
@@ -73,7 +84,7 @@ function expandInputs(inputs) {
     }
     const inside = readdirSync(input).filter((n) => !n.startsWith('.') && MEDIA_EXT.test(n)).sort()
       .map((n) => join(input, n)).filter((p) => !isDir(p));
-    if (!inside.length) errors.push(`${input}: no images or videos in this folder`);
+    if (!inside.length) errors.push(new AumotionError('EMPTY', `${input}: no images or videos in this folder`));
     files.push(...inside);
   }
   return { files, errors, hadFolder: inputs.some(isDir) };
@@ -123,7 +134,7 @@ async function track(args) {
   if (!Number.isInteger(jobs) || jobs < 1) throw new UsageError('--jobs needs a whole number >= 1');
   const outs = outputPaths(files, args.out, toDir);
   if (toDir) mkdirSync(args.out, { recursive: true });
-  errors.forEach((e) => process.stderr.write(`aumotion: ${e}\n`));
+  errors.forEach((e) => process.stderr.write(`${errorLine(e)}\n`));
   let failed = errors.length;
   if (!files.length) return 1;
   const bar = progress(files);
@@ -132,7 +143,7 @@ async function track(args) {
     onDone(i, r) {
       if (r.error) {
         failed++;
-        bar.note(`aumotion: ${r.error.message}`);
+        bar.note(errorLine(fromErrorData(r.error)));
       } else {
         if (!outs[i]) process.stdout.write(r.json + '\n');
         else {
@@ -178,24 +189,19 @@ async function exportGlb(args) {
   args.compress ??= 'none';
   if (!COMPRESSION.includes(args.compress)) throw new UsageError(`--compress takes ${COMPRESSION.join(' or ')}`);
   // Loaded lazily: gltf-transform and meshoptimizer are only needed here.
-  const { exportAnimationGlb, inspectAvatar, DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES } = await import('../web/src/animationExporter.js');
-  let avatar;
+  const { exportAnimationGlb, inspectAvatar } = await import('../web/src/animationExporter.js');
+  // A file: URL, read by the avatar binding (avatarBinding.js): a folder or a file over the size
+  // limit is refused before it is read. Undefined: the package's avatar.
+  const avatar = args.avatar ? pathToFileURL(resolve(args.avatar)) : undefined;
   try {
-    if (args.avatar) {
-      const size = statSync(args.avatar).size; // before reading: a huge file is refused, not loaded
-      if (size > MAX_AVATAR_BYTES) throw Object.assign(new Error(`the avatar is ${(size / 2 ** 20).toFixed(1)} MB; avatars are limited to ${MAX_AVATAR_BYTES / 2 ** 20} MB`), { code: 'TOO_LARGE' });
-      if (isDir(args.avatar)) throw Object.assign(new Error('the avatar is a folder, not a .glb file'), { code: 'NOT_GLTF' });
-    }
-    avatar = args.avatar ? new Uint8Array(readFileSync(args.avatar)) : DEFAULT_AVATAR_URL;
     await inspectAvatar(avatar); // a bad avatar fails before the video is tracked
   } catch (err) {
-    const code = err instanceof Error && /^[A-Z_]+$/.test(err.code ?? '') ? `${err.code}: ` : '';
-    const message = err.code === 'ENOENT' ? 'no such file' : err.message.replace(/^aumotion: /, '');
-    throw new Error(`${args.avatar ?? 'the default avatar'}: ${err.code === 'ENOENT' ? '' : code}${message}`);
+    const e = asAumotionError(err);
+    throw new AumotionError(e.code, `${args.avatar ?? 'the default avatar'}: ${e.message}`, { cause: err });
   }
   const doc = await trackForExport(args.inputs[0]);
   if (doc.frames.length && !doc.frames.some((f) => f.face)) {
-    throw new Error(`${args.inputs[0]}: NO_FACE: no face was found in any of its ${doc.frames.length} frames, so there is nothing to animate (nothing written)`);
+    throw new AumotionError('NO_FACE', `${args.inputs[0]}: no face was found in any of its ${doc.frames.length} frames, so there is nothing to animate (nothing written)`);
   }
   const glb = await exportAnimationGlb({ avatar, frames: doc.frames, fps: doc.source?.fps, mirror: !!args.mirror, compress: args.compress });
   writeAtomic(args.out, glb);
@@ -241,6 +247,6 @@ async function main() {
 }
 
 main().then((code) => { process.exitCode = code; }, (err) => {
-  process.stderr.write(`aumotion: ${err.message}\n${err instanceof UsageError ? USAGE + '\n' : ''}`);
+  process.stderr.write(`${errorLine(err)}\n${err instanceof UsageError ? USAGE + '\n' : ''}`);
   process.exitCode = err instanceof UsageError ? 2 : 1;
 });

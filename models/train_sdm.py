@@ -286,7 +286,7 @@ def platt(score, y, iters=50):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=str(ROOT / "models" / "sdm68.bin"))
-    ap.add_argument("--inits", type=int, default=5, help="initial shapes per face (and per mirror)")
+    ap.add_argument("--inits", type=int, default=10, help="initial shapes per face (and per mirror); 10 shipped")
     ap.add_argument("--limit", type=int, default=None, help="use only the first N training faces (debug)")
     ap.add_argument("--metrics", default=str(ROOT / "models" / "sdm68.metrics.json"))
     ap.add_argument("--seed", type=int, default=1)

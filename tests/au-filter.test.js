@@ -13,7 +13,7 @@ test('smoothing cuts frame-to-frame jitter on a still face', () => {
   let rawJitter = 0, outJitter = 0, prevRaw = null, prevOut = null;
   for (let i = 0; i < 300; i++) {
     const raw = new Float32Array(24).map(() => 0.3 + 0.05 * r());
-    const out = Float32Array.from(s.filter(raw, i / 30));
+    const out = Float32Array.from(s.filter(raw, (i * 1000) / 30));
     if (prevRaw) {
       for (let k = 0; k < 24; k++) {
         rawJitter += Math.abs(raw[k] - prevRaw[k]);
@@ -27,19 +27,19 @@ test('smoothing cuts frame-to-frame jitter on a still face', () => {
   assert.ok(Math.abs(prevOut[0] - 0.3) < 0.03, 'stays on the signal');
 });
 
-test('a blink (fast step) still comes through within a few frames, and reset forgets history', () => {
+test('a blink (fast step) still comes through within a few frames, and reset forgets history (times in ms)', () => {
   const s = new AuSmoother();
   const v = new Float32Array(24);
-  for (let i = 0; i < 30; i++) s.filter(v, i / 30);
+  for (let i = 0; i < 30; i++) s.filter(v, (i * 1000) / 30);
   v[0] = 1;
   let out;
-  for (let i = 30; i < 34; i++) out = s.filter(v, i / 30);
+  for (let i = 30; i < 34; i++) out = s.filter(v, (i * 1000) / 30);
   assert.ok(out[0] > 0.6, `after 4 frames the blink is at ${out[0]}`);
   s.reset();
   v[0] = 0.2;
-  assert.ok(Math.abs(s.filter(v, 5)[0] - 0.2) < 1e-6, 'first value after reset passes through');
+  assert.ok(Math.abs(s.filter(v, 5000)[0] - 0.2) < 1e-6, 'first value after reset passes through');
   // Non-increasing timestamps restart the filter instead of producing NaN.
-  assert.ok(Number.isFinite(s.filter(v, 5)[0]) && Number.isFinite(s.filter(v, 4)[0]));
+  assert.ok(Number.isFinite(s.filter(v, 5000)[0]) && Number.isFinite(s.filter(v, 4000)[0]));
 });
 
 test('our 1€ filter gives the reference implementation\'s output (the `1eurofilter` package)', async () => {

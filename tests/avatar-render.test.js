@@ -20,8 +20,9 @@ import { join } from 'node:path';
 import * as THREE from 'three';
 import { ROOT, SHARED, SKIP_SHARED } from './helpers/fixtures.js';
 import { IMPORT_MAP, SKIP_CHROMIUM, launchChromium, serveRepo } from './helpers/browser.js';
-import { AvatarError, AvatarRig, loadAvatar } from '../web/src/avatarRig.js';
-import { AU_NAMES } from '../web/src/auNames.js';
+import { AvatarRig, loadAvatar } from '../web/src/avatarRig.js';
+import { AumotionError } from '../web/src/aumotionError.js';
+import { AU_NAMES, arkitShapesOf } from '../web/src/auNames.js';
 
 const OUT = join(ROOT, 'tests', 'output');
 const DEFAULT_AVATAR = join(ROOT, 'public', 'avatars', 'aumotion-head.glb');
@@ -78,7 +79,7 @@ function glb(json, bin) {
 
 async function rejects(promise, code, messagePattern) {
   await assert.rejects(promise, (e) => {
-    assert.ok(e instanceof AvatarError, `expected an AvatarError, got ${e}`);
+    assert.ok(e instanceof AumotionError, `expected an AumotionError, got ${e}`);
     assert.equal(e.code, code, e.message);
     if (messagePattern) assert.match(e.message, messagePattern);
     return true;
@@ -124,7 +125,7 @@ describe('avatar rig (Node)', () => {
     await rejects(loadAvatar(tinyGltf({ targets: [{ name: 'jawOpen', zero: true }] })), 'NO_MORPH_TARGETS', /do not move any vertex/);
     // a three.js scene without morph targets, bound directly
     const plain = new THREE.Group().add(new THREE.Mesh(new THREE.BoxGeometry(), new THREE.MeshBasicMaterial()));
-    assert.throws(() => new AvatarRig(plain), (e) => e.code === 'NO_MORPH_TARGETS');
+    assert.throws(() => new AvatarRig(plain), (e) => e instanceof AumotionError && e.code === 'NO_MORPH_TARGETS' && /has no morph targets/.test(e.message));
   });
 
   test('binding: supported/missing reported, Left/Right/unsided names, apply clamps, mirror swaps, reset', async () => {
@@ -258,7 +259,7 @@ describe('avatar rig (Node)', () => {
   });
 
   test('apply() binds every target of a many-target avatar and drives each one (its cost is measured by npm run bench)', async () => {
-    const names = AU_NAMES.flatMap((id) => (['mouthUpperUp', 'mouthLowerDown', 'mouthFrown', 'noseSneer'].includes(id) ? [id + 'Left', id + 'Right'] : [id]));
+    const names = AU_NAMES.flatMap(arkitShapesOf);
     const bytes = tinyGltf({ targets: names.map((name) => ({ name })) });
     const rig = await loadAvatar(bytes);
     assert.equal(rig.missing.length, 0);

@@ -5,7 +5,7 @@ import { spawnSync } from 'node:child_process';
 import { copyFileSync, mkdirSync, mkdtempSync, readdirSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { ROOT, SKIP_FFMPEG, samplePhoto, warpFrame } from './helpers/fixtures.js';
+import { ROOT, SKIP_FFMPEG, samplePhoto, writeFaceClip } from './helpers/fixtures.js';
 
 const CLI = join(ROOT, 'bin', 'aumotion.js');
 const run = (...args) => spawnSync(process.execPath, [CLI, ...args], { encoding: 'utf8', maxBuffer: 1 << 26 });
@@ -28,7 +28,7 @@ test('usage errors exit 2 with a message', () => {
   assert.equal(r.status, 2);
   const bad = run('frobnicate');
   assert.equal(bad.status, 2);
-  assert.match(bad.stderr, /unknown command/);
+  assert.match(bad.stderr, /unknown command.* \[BAD_ARGUMENT\]$/m);
 });
 
 test('track: images and a video, one JSON per input in a folder; bad inputs exit 1', { skip: SKIP_FFMPEG }, () => {
@@ -60,8 +60,8 @@ test('track: images and a video, one JSON per input in a folder; bad inputs exit
     writeFileSync(empty, '');
     const r2 = run('track', fake, empty, photo, '-o', join(dir, 'out2') + '/');
     assert.equal(r2.status, 1);
-    assert.match(r2.stderr, /fake\.mp4: not a readable image or video/);
-    assert.match(r2.stderr, /empty\.mp4: the file is empty/);
+    assert.match(r2.stderr, /fake\.mp4: not a readable image or video.* \[NOT_MEDIA\]$/m);
+    assert.match(r2.stderr, /empty\.mp4: the file is empty \[EMPTY\]$/m);
     assert.ok(JSON.parse(readFileSync(join(dir, 'out2', 'group.json'), 'utf8')).frames.length === 1);
   } finally {
     rmSync(dir, { recursive: true, force: true });
@@ -69,18 +69,7 @@ test('track: images and a video, one JSON per input in a folder; bad inputs exit
 });
 
 /** A 640x480 clip of a face from a sample photo, moving and turning a little (frames `gap` have no face). */
-function faceClip(path, { n = 12, fps = 10, x = 350, gap = [] } = {}) {
-  const W = 640, H = 480, img = samplePhoto(6), frames = [];
-  for (let i = 0; i < n; i++) {
-    if (gap.includes(i)) { frames.push(new Uint8Array(W * H * 4).fill(128)); continue; }
-    const s = 0.5 + 0.03 * Math.sin(i / 3), ang = 0.08 * Math.sin(i / 4);
-    const a = s * Math.cos(ang), b = s * Math.sin(ang), cx = x + 15 * Math.sin(i / 5), cy = 650;
-    frames.push(warpFrame(img, { a, b, tx: cx - (a * W / 2 - b * H / 2), ty: cy - (b * W / 2 + a * H / 2) }, W, H));
-  }
-  const mk = spawnSync('ffmpeg', ['-v', 'error', '-y', '-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${W}x${H}`, '-r', String(fps), '-i', 'pipe:0',
-    '-pix_fmt', 'yuv420p', path], { input: Buffer.concat(frames) });
-  assert.equal(mk.status, 0, String(mk.stderr));
-}
+const faceClip = (path, { n = 12, fps = 10, x = 350, gap = [] } = {}) => writeFaceClip(path, { n, fps, x, gap });
 
 test('track: a folder, in parallel (--jobs 2) gives the same files as one job; --csv beside the JSON', { skip: SKIP_FFMPEG }, () => {
   const dir = mkdtempSync(join(tmpdir(), 'aumotion-cli-jobs-'));
@@ -120,7 +109,7 @@ test('track: a folder, in parallel (--jobs 2) gives the same files as one job; -
     mkdirSync(join(dir, 'empty'));
     const r2 = run('track', join(dir, 'empty'), photo, '-o', join(dir, 'out3') + '/', '--jobs', '2');
     assert.equal(r2.status, 1);
-    assert.match(r2.stderr, /empty: no images or videos in this folder/);
+    assert.match(r2.stderr, /empty: no images or videos in this folder \[EMPTY\]$/m);
     assert.ok(readFileSync(join(dir, 'out3', 'b-group.json'), 'utf8').length > 0);
   } finally {
     rmSync(dir, { recursive: true, force: true });

@@ -1,5 +1,7 @@
 // The native build (used by training) and the WASM build (used by the browser) of the same C++
-// core must give the same landmarks on the same frames.
+// core must give the same landmarks on the same frames, and describe the same ABI (wasm/src/abi.hpp)
+// to their callers: JS (web/src/core.js) and Python (models/au/tracker.py) read the layout from the
+// core, and Python's tracker must then see the frame the WASM tracker sees.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { existsSync, mkdtempSync, writeFileSync, rmSync } from 'node:fs';
@@ -7,10 +9,79 @@ import { spawnSync } from 'node:child_process';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { createFaceTracker } from '../web/src/faceTracker.js';
+import { AumotionError } from '../web/src/aumotionError.js';
+import { coreAbi, loadCore } from '../web/src/core.js';
 import { ROOT, samplePhoto, warpFrame } from './helpers/fixtures.js';
 
 const NATIVE = join(ROOT, 'build', 'native', 'native_track');
+const LIB = join(ROOT, 'build', 'native', 'libaumotion.so');
 const skip = existsSync(NATIVE) ? false : 'needs the native build (bash wasm/build-native.sh, which needs g++)';
+const PYTHON = ['python3', 'python'].find((p) => spawnSync(p, ['-c', 'import numpy'], { stdio: 'ignore' }).status === 0);
+const skipPython = skip || (existsSync(LIB) ? false : 'needs build/native/libaumotion.so') || (PYTHON ? false : 'needs python3 with numpy');
+
+// Python, through models/au/tracker.py: prints one JSON line.
+function python(code, args = []) {
+  const r = spawnSync(PYTHON, ['-c', `import sys, json\nsys.path.insert(0, 'models/au')\nimport tracker\n${code}`, ...args], { cwd: ROOT, encoding: 'utf8', maxBuffer: 1 << 24 });
+  assert.equal(r.status, 0, r.stderr);
+  return JSON.parse(r.stdout);
+}
+
+test('JS and Python read the same ABI from the core (native and WASM builds agree)', { skip: skipPython }, async () => {
+  const wasm = coreAbi(await loadCore());
+  const py = python(`print(json.dumps({
+    "abi": tracker.abi(),
+    "opts": [tracker.OPT_ACQUIRE, tracker.OPT_KEEP, tracker.OPT_MIN_EYE_DIST, tracker.OPT_DET_MAX_SIDE, tracker.OPT_DET_MIN_NEIGHBORS, tracker.OPT_DET_SCALE],
+    "slices": {n: [s.start, s.stop] for n, s in (("confidence", tracker.RES_CONF), ("landmarks", tracker.RES_LM), ("yawPitchRoll", tracker.RES_YPR), ("poseOk", tracker.RES_POSE_OK))},
+    "resultSize": tracker.lib().au_result_size()}))`);
+  assert.deepEqual(py.abi, JSON.parse(JSON.stringify(wasm)), 'the native core describes the ABI the WASM core does');
+  assert.equal(py.resultSize, wasm.resultSize);
+  const o = wasm.options;
+  assert.deepEqual(py.opts, [o.acquireThreshold, o.keepThreshold, o.minEyeDistance, o.detectorMaxInputSide, o.detectorMinNeighbors, o.detectorScaleFactor]);
+  for (const [name, [start, stop]] of Object.entries(py.slices)) {
+    assert.deepEqual([start, stop], [wasm.result[name].offset, wasm.result[name].offset + wasm.result[name].length], `tracker.py's ${name}`);
+  }
+});
+
+test('Python\'s tracker (native) sees the frame the WASM tracker sees, and its errors are the core\'s', { skip: skipPython }, async () => {
+  const img = samplePhoto(6);
+  const wasm = await createFaceTracker({ options: { detectorMaxInputSide: 960 } });
+  const f = wasm.process(img.data, img.width, img.height);
+  assert.ok(f.face && f.pose.ok);
+  const dir = mkdtempSync(join(tmpdir(), 'aumotion-pyparity-'));
+  try {
+    const raw = join(dir, 'frame.rgba');
+    writeFileSync(raw, img.data);
+    const py = python(`import numpy as np
+w, h, path = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+t = tracker.Tracker()
+t.set_option("detectorMaxInputSide", 960)
+r = t.process(np.fromfile(path, np.uint8).reshape(h, w, 4))
+errors = []
+for call in (lambda: t.fit_box(np.zeros((48, 64, 4), np.uint8), [0, 0, 1e22, 1e22]), lambda: t.set_option(tracker.OPT_DET_SCALE, 5), lambda: t.set_option("frobnicate", 1)):
+    try:
+        call()
+        errors.append(None)
+    except (RuntimeError, ValueError) as e:
+        errors.append(str(e))
+print(json.dumps({"confidence": r.confidence, "landmarks": r.landmarks.ravel().tolist(), "ypr": r.yaw_pitch_roll.tolist(), "poseOk": r.pose_ok, "errors": errors}))`,
+    [String(img.width), String(img.height), raw]);
+    assert.ok(Math.abs(py.confidence - f.confidence) < 1e-4, `confidence ${py.confidence} vs ${f.confidence}`);
+    let maxDiff = 0;
+    for (let k = 0; k < 136; k++) maxDiff = Math.max(maxDiff, Math.abs(py.landmarks[k] - f.landmarks[k]));
+    assert.ok(maxDiff < 1e-3, `max landmark difference Python (native) vs WASM: ${maxDiff} px`);
+    for (let i = 0; i < 3; i++) assert.ok(Math.abs(py.ypr[i] - f.pose.yawPitchRoll[i]) < 0.05, `yaw/pitch/roll ${py.ypr} vs ${f.pose.yawPitchRoll}`);
+    assert.equal(py.poseOk, true);
+    assert.match(py.errors[0], /^box must be finite, 4 px to 4x the frame in size, and centred near the frame$/);
+    assert.match(py.errors[1], /^bad tracker option 5=5(\.0)?: detectorScaleFactor must be over 1 and at most 2$/);
+    assert.match(py.errors[2], /^unknown tracker option 'frobnicate'/);
+    // The same reasons through the JS API, with codes.
+    assert.throws(() => wasm.fitBox(new Uint8Array(64 * 48 * 4), 64, 48, [0, 0, 1e22, 1e22]), (e) => e instanceof AumotionError && e.code === 'BAD_ARGUMENT' && /box must be finite/.test(e.message));
+    assert.throws(() => wasm.setOptions({ detectorScaleFactor: 5 }), (e) => e instanceof AumotionError && e.code === 'BAD_OPTION' && /bad value 5 for detectorScaleFactor: detectorScaleFactor must be over 1 and at most 2/.test(e.message));
+  } finally {
+    rmSync(dir, { recursive: true, force: true });
+    wasm.dispose();
+  }
+});
 
 test('native and WASM builds give the same landmarks', { skip }, async () => {
   const img = samplePhoto(6);

@@ -17,13 +17,15 @@ import { join } from 'node:path';
 import * as THREE from 'three';
 import { Document, MathUtils, WebIO } from '@gltf-transform/core';
 import { ALL_EXTENSIONS } from '@gltf-transform/extensions';
-import { ROOT, SHARED, SKIP_FFMPEG, SKIP_SHARED, samplePhoto, warpFrame } from './helpers/fixtures.js';
+import { ROOT, SHARED, SKIP_FFMPEG, SKIP_SHARED, writeFaceClip } from './helpers/fixtures.js';
 import { IMPORT_MAP, SKIP_CHROMIUM, launchChromium, serveRepo } from './helpers/browser.js';
 import { glbJson, validateGlb } from './helpers/gltf.js';
 import { AU_NAMES } from '../web/src/auNames.js';
-import { GAP_EASE_S, GAP_HOLD_S, fillFaceGaps, gapWeight } from '../web/src/faceGaps.js';
+import { SKIP_BLENDER, blenderReport } from './helpers/blender.js';
+import { GAP_EASE_MS, GAP_HOLD_MS, FaceGapFiller, fillFaceGaps, gapWeight } from '../web/src/faceGaps.js';
 import { CSV_HEADER, trackToCsv } from '../web/src/trackExport.js';
 import { exportAnimationGlb, inspectAvatar, readAvatar } from '../web/src/animationExporter.js';
+import { AumotionError } from '../web/src/aumotionError.js';
 
 const CLI = join(ROOT, 'bin', 'aumotion.js');
 const DEFAULT_AVATAR = join(ROOT, 'public', 'avatars', 'aumotion-head.glb');
@@ -123,25 +125,33 @@ describe('face gaps', () => {
     });
     const { times, aus, quaternions, noFace } = fillFaceGaps(frames, { fps });
     assert.deepEqual(noFace, frames.map((f) => !f.face));
-    assert.equal(times[7], 7 / fps);
+    assert.equal(times[7], (7 * 1000) / fps, 'times in ms');
     for (const i of [0, 1]) {
       assert.ok(aus[i].every((v) => v === 0));
       assert.deepEqual(Array.from(quaternions[i]), [0, 0, 0, 1]);
     }
     // Last face at t = 0.25 s. Hold until 0.25 s later, half way at hold + ease/2, neutral after hold + ease.
-    const at = (elapsed) => 5 + Math.round(elapsed * fps);
-    assert.ok(Math.abs(aus[at(0.1)][0] - 0.8) < 1e-6);
-    assert.ok(Math.abs(aus[at(GAP_HOLD_S)][0] - 0.8) < 1e-6);
-    assert.ok(qAngle(quaternions[at(GAP_HOLD_S)], q30) < 0.1); // degrees (float32 keys)
-    const mid = at(GAP_HOLD_S + GAP_EASE_S / 2);
+    const at = (elapsedMs) => 5 + Math.round((elapsedMs / 1000) * fps);
+    assert.ok(Math.abs(aus[at(100)][0] - 0.8) < 1e-6);
+    assert.ok(Math.abs(aus[at(GAP_HOLD_MS)][0] - 0.8) < 1e-6);
+    assert.ok(qAngle(quaternions[at(GAP_HOLD_MS)], q30) < 0.1); // degrees (float32 keys)
+    const mid = at(GAP_HOLD_MS + GAP_EASE_MS / 2);
     assert.ok(Math.abs(aus[mid][0] - 0.4) < 1e-6, `${aus[mid][0]}`);
     assert.ok(Math.abs(qAngle(quaternions[mid], [0, 0, 0, 1]) - 15) < 0.1);
-    assert.ok(aus[at(GAP_HOLD_S + GAP_EASE_S)].every((v) => v === 0));
+    assert.ok(aus[at(GAP_HOLD_MS + GAP_EASE_MS)].every((v) => v === 0));
     assert.deepEqual(Array.from(quaternions[31]), [0, 0, 0, 1]);
     // Monotonic ease.
     for (let i = 6; i < 31; i++) assert.ok(aus[i + 1][0] <= aus[i][0] + 1e-9);
     assert.equal(gapWeight(0), 1);
-    assert.equal(gapWeight(10), 0);
+    assert.equal(gapWeight(10_000), 0);
+    assert.equal(gapWeight(GAP_HOLD_MS), 1);
+    assert.ok(Math.abs(gapWeight(GAP_HOLD_MS + GAP_EASE_MS / 2) - 0.5) < 1e-12);
+    // The live filler gives the same curve one frame at a time (times in ms).
+    const live = new FaceGapFiller();
+    frames.forEach((f, i) => {
+      const out = live.next(f.time * 1000, f.face ? f.aus : null, f.face ? f.pose.quaternion : null);
+      assert.ok(Math.abs(out.aus[0] - aus[i][0]) < 1e-6, `live frame ${i}`);
+    });
   });
 
   test('a face without a pose keeps its AUs and eases only the rotation; mirror swaps sides', () => {
@@ -159,7 +169,7 @@ describe('face gaps', () => {
 
   test('frame times fall back to index / fps when missing or not increasing', () => {
     const frames = [0, 0, 0].map((t, i) => ({ index: i, time: t, face: false }));
-    assert.deepEqual(Array.from(fillFaceGaps(frames, { fps: 10 }).times), [0, 0.1, 0.2]);
+    assert.deepEqual(Array.from(fillFaceGaps(frames, { fps: 10 }).times), [0, 100, 200]);
   });
 });
 
@@ -308,14 +318,34 @@ describe('exporter', () => {
 
   test('errors: not glTF, no morph targets, no frames', async () => {
     const frames = syntheticTrack(2, 30).frames;
-    await assert.rejects(exportAnimationGlb({ avatar: new TextEncoder().encode('hello'), frames }), { code: 'NOT_GLTF' });
+    // The avatar binding's errors (avatarBinding.js), as the rig gives them.
+    const fails = (code, message) => (e) => {
+      assert.ok(e instanceof AumotionError, `expected an AumotionError, got ${e}`);
+      assert.equal(e.code, code, e.message);
+      assert.match(e.message, message);
+      return true;
+    };
+    await assert.rejects(exportAnimationGlb({ avatar: new TextEncoder().encode('hello'), frames }),
+      fails('NOT_GLTF', /^The avatar file is not a glTF 3D model \(\.glb or \.gltf\)\. Export the avatar as glTF 2\.0/));
     const doc = new Document();
     doc.createBuffer();
     doc.createScene().addChild(doc.createNode('Head').setMesh(triangle(doc, 'm', [0, 0, 0], [])));
-    await assert.rejects(exportAnimationGlb({ avatar: await new WebIO().writeBinary(doc), frames }), { code: 'NO_MORPH_TARGETS', name: 'AvatarError' });
-    const truncated = (await syntheticAvatar()).slice(0, 100);
-    await assert.rejects(exportAnimationGlb({ avatar: truncated, frames }), { code: 'PARSE' });
-    await assert.rejects(exportAnimationGlb({ avatar: await syntheticAvatar(), frames: [] }), { code: 'NO_FRAMES' });
+    await assert.rejects(exportAnimationGlb({ avatar: await new WebIO().writeBinary(doc), frames }),
+      fails('NO_MORPH_TARGETS', /^The avatar file has no morph targets \(blend shapes\), so its face cannot move\./));
+    const named = new Document();
+    named.createBuffer();
+    named.createScene().addChild(named.createNode('Head').setMesh(triangle(named, 'm', [0, 0, 0], ['smile', 'blink_both'])));
+    await assert.rejects(exportAnimationGlb({ avatar: await new WebIO().writeBinary(named), frames }),
+      fails('NO_MORPH_TARGETS', /^None of the avatar's 2 morph targets \("smile", "blink_both"\) is one aumotion can drive\. It looked for ARKit/));
+    const empty = new Document();
+    empty.createBuffer();
+    empty.createScene().addChild(empty.createNode('Head'));
+    await assert.rejects(exportAnimationGlb({ avatar: await new WebIO().writeBinary(empty), frames }), fails('NO_MESH', /^The avatar file has no mesh: there is nothing to show\.$/));
+    const avatar = await syntheticAvatar();
+    const truncated = avatar.slice(0, 100);
+    await assert.rejects(exportAnimationGlb({ avatar: truncated, frames }),
+      fails('PARSE', new RegExp(`^The avatar file is a truncated GLB file: its header says ${avatar.length} bytes, but the file has only 100\\.`)));
+    await assert.rejects(exportAnimationGlb({ avatar, frames: [] }), fails('NO_FRAMES', /^no frames to export$/));
   });
 });
 
@@ -370,7 +400,7 @@ describe('aumotion export', () => {
     const out = join(dir, 'bad.glb');
     let r = run('export', trackPath, '-o', out, '--avatar', notGltf);
     assert.equal(r.status, 1);
-    assert.match(r.stderr, /notes\.glb: NOT_GLTF: the avatar is not a glTF file/);
+    assert.match(r.stderr.trim(), /^aumotion: .*notes\.glb: The avatar "notes\.glb" is not a glTF 3D model \(\.glb or \.gltf\)\. .+ \[NOT_GLTF\]$/);
     assert.ok(!existsSync(out));
     const doc = new Document();
     doc.createBuffer();
@@ -379,7 +409,7 @@ describe('aumotion export', () => {
     writeFileSync(plain, await new WebIO().writeBinary(doc));
     r = run('export', trackPath, '-o', out, '--avatar', plain);
     assert.equal(r.status, 1);
-    assert.match(r.stderr, /NO_MORPH_TARGETS/);
+    assert.match(r.stderr.trim(), /^aumotion: .*plain\.glb: None of the avatar's 1 morph targets \("smile"\) is one aumotion can drive\. .+ \[NO_MORPH_TARGETS\]$/);
     assert.ok(!existsSync(out));
     const fake = join(dir, 'fake.mp4');
     writeFileSync(fake, 'text');
@@ -397,18 +427,9 @@ describe('aumotion export', () => {
   });
 
   test('fresh clone: a synthetic clip with a no-face gap, default and hand-made avatars', { skip: SKIP_FFMPEG }, async () => {
-    const W = 640, H = 480, N = 20, img = samplePhoto(6);
-    const frames = [];
-    for (let i = 0; i < N; i++) {
-      if (i >= 12 && i < 15) { frames.push(new Uint8Array(W * H * 4).fill(128)); continue; } // no face
-      const s = 0.5 + 0.03 * Math.sin(i / 3), ang = 0.08 * Math.sin(i / 4);
-      const a = s * Math.cos(ang), b = s * Math.sin(ang), cx = 350 + 15 * Math.sin(i / 5), cy = 650;
-      frames.push(warpFrame(img, { a, b, tx: cx - (a * W / 2 - b * H / 2), ty: cy - (b * W / 2 + a * H / 2) }, W, H));
-    }
+    const N = 20;
     const clip = join(dir, 'synthetic.mp4');
-    const mk = spawnSync('ffmpeg', ['-v', 'error', '-y', '-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${W}x${H}`, '-r', '10', '-i', 'pipe:0',
-      '-pix_fmt', 'yuv420p', clip], { input: Buffer.concat(frames) });
-    assert.equal(mk.status, 0, String(mk.stderr));
+    writeFaceClip(clip, { n: N, gap: [12, 13, 14] }); // frames 12..14: no face
     const probe = spawnSync('ffprobe', ['-v', 'error', '-select_streams', 'v:0', '-count_frames', '-show_entries', 'stream=nb_read_frames', '-of', 'csv=p=0', clip], { encoding: 'utf8' });
     const count = Number(probe.stdout.trim());
     assert.equal(count, N);
@@ -555,18 +576,6 @@ describe('playback in three.js (headless Chromium)', { skip: SKIP_CHROMIUM }, ()
 
 // ---------------------------------------------------------------------------------------------
 // A real DCC tool: Blender (headless) imports the default export and finds the animation.
-const HAVE_BLENDER = spawnSync('blender', ['--version'], { stdio: 'ignore' }).status === 0;
-const SKIP_BLENDER = HAVE_BLENDER ? false : 'needs Blender (apt-get install blender)';
-
-/** What Blender made of a .glb (tests/helpers/blender_gltf_report.py). */
-function blenderReport(glbPath) {
-  const r = spawnSync('blender', ['-b', '--factory-startup', '--python', join(ROOT, 'tests', 'helpers', 'blender_gltf_report.py'), '--', glbPath],
-    { encoding: 'utf8', maxBuffer: 1 << 26, timeout: 300_000 });
-  const line = r.stdout.split('\n').find((l) => l.startsWith('REPORT '));
-  assert.ok(line, `Blender printed no report (status ${r.status}):\n${r.stdout.slice(-2000)}\n${r.stderr.slice(-2000)}`);
-  return JSON.parse(line.slice(7));
-}
-
 describe('Blender opens the export', { skip: SKIP_BLENDER }, () => {
   test('the default export: 24 shape-key curves (the moving ones moving) and the head rotation, one key per frame, the clip\'s length', async () => {
     const fps = 30, n = 45;

@@ -1,5 +1,6 @@
 // Bounded libFuzzer run (ASan + UBSan) over the core's untrusted inputs: model files and the
-// tracker's C ABI (wasm/tests/fuzz_core.cpp). Any crash, overflow or UB fails the test.
+// tracker's C ABI (wasm/tests/fuzz_core.cpp). Any crash, overflow or UB fails the test, and so does
+// a failed C API call that leaves no error message (fuzz_core aborts on it).
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawnSync } from 'node:child_process';
@@ -28,6 +29,7 @@ test(`fuzzing the model loaders and tracker entry points for ${SECONDS} s finds 
     writeFileSync(join(corpus, 'frame'), Buffer.concat([Buffer.from([2]), Buffer.from(Array.from({ length: 2048 }, (_, i) => i & 255))]));
     writeFileSync(join(corpus, 'box'), Buffer.concat([Buffer.from([3]), Buffer.alloc(200)]));
     writeFileSync(join(corpus, 'pose'), Buffer.concat([Buffer.from([4]), Buffer.alloc(600)]));
+    writeFileSync(join(corpus, 'settings'), Buffer.concat([Buffer.from([5]), Buffer.from(new Float32Array([0.5, 500, 500, 320, 240]).buffer), Buffer.from([3, 64, 48, 4])]));
     const r = spawnSync(exe, [`-max_total_time=${SECONDS}`, '-rss_limit_mb=2048', '-max_len=100000', `-artifact_prefix=${out}/`, corpus],
       { cwd: ROOT, encoding: 'utf8', env: { ...process.env, AUMOTION_MODELS: join(ROOT, 'models') }, maxBuffer: 1 << 26 });
     const summary = /Done (\d+) runs/.exec(r.stderr);

@@ -6,22 +6,24 @@
 //        avatars that are not glTF, have no morph targets, are truncated or over the size limit.
 //   CLI: zero-byte, text named .mp4, truncated MP4 (index missing; data cut), audio only, MPEG-4
 //        Part 2 (ffmpeg decodes it: written), no face (testsrc: written, with a note), a 1x1 image;
-//        `export` with a not-glTF, a no-morph-target, a truncated and an over-size avatar, and a
-//        video without a face.
+//        `export` with a not-glTF, a folder, a no-morph-target, a truncated, an over-size and a
+//        missing avatar, and a video without a face.
 // Media files are generated with ffmpeg from a sample photo (no ../shared needed).
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawnSync } from 'node:child_process';
-import { existsSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
+import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { tinyGlb, writeTestAvatars } from './helpers/gltf.js';
-import { ROOT, SKIP_FFMPEG, samplePhoto, warpFrame } from './helpers/fixtures.js';
+import { ROOT, SKIP_FFMPEG, samplePhoto, warpFrame, writeFaceClip } from './helpers/fixtures.js';
 import { createFaceTracker, solveHeadPose } from '../web/src/faceTracker.js';
 import { createAumotion } from '../web/src/pipeline.js';
 import { createAuRegressor } from '../web/src/auRegressor.js';
-import { AvatarError, DEFAULT_MAX_AVATAR_BYTES, loadAvatar } from '../web/src/avatarRig.js';
-import { MAX_AVATAR_BYTES, exportAnimationGlb } from '../web/src/animationExporter.js';
+import { loadAvatar } from '../web/src/avatarRig.js';
+import { exportAnimationGlb } from '../web/src/animationExporter.js';
+import { MAX_AVATAR_BYTES } from '../web/src/avatarBinding.js';
+import { AumotionError } from '../web/src/aumotionError.js';
 import { loadCore } from '../web/src/core.js';
 
 const CLI = join(ROOT, 'bin', 'aumotion.js');
@@ -30,6 +32,9 @@ const text = (s) => new TextEncoder().encode(s);
 const models = (name) => new Uint8Array(readFileSync(join(ROOT, 'models', name)));
 
 // ---- models -------------------------------------------------------------------------------------
+
+/** An assert.throws/rejects validator: an AumotionError with `code` whose message matches `pattern`. */
+const coded = (code, pattern) => (e) => e instanceof AumotionError && e.code === code && pattern.test(e.message);
 
 test('API: corrupt or truncated model bytes are clear errors (SDM, face detector, AU model); a good pipeline still loads after', async () => {
   const sdm = models('sdm68.bin'), det = models('face_detector.bin'), au = models('au24.int8.onnx');
@@ -46,13 +51,17 @@ test('API: corrupt or truncated model bytes are clear errors (SDM, face detector
     ['sdmModel', sdm.subarray(0, 1000), /SDM.*(truncated|checksum)/i],
   ];
   for (const [option, bytes, pattern] of trackerCases) {
-    await assert.rejects(createFaceTracker({ [option]: bytes }), (e) => { assert.match(e.message, pattern, `${option}: ${e.message}`); return true; });
-    await assert.rejects(createAumotion({ tracker: { [option]: bytes }, au: false }), pattern);
+    await assert.rejects(createFaceTracker({ [option]: bytes }), (e) => {
+      assert.ok(e instanceof AumotionError && e.code === 'MODEL', `${option}: ${e.code} ${e.message}`);
+      assert.match(e.message, pattern, `${option}: ${e.message}`);
+      return true;
+    });
+    await assert.rejects(createAumotion({ tracker: { [option]: bytes }, au: false }), coded('MODEL', pattern));
   }
   for (const bytes of [new Uint8Array(0), au.subarray(0, au.length * 0.3), text('not an onnx model')]) {
     await assert.rejects(createAuRegressor({ model: bytes, threads: 1 }), /the AU model cannot be loaded \(.+\)/);
   }
-  await assert.rejects(createFaceTracker({ sdmModel: join(ROOT, 'no', 'such', 'sdm.bin') }), /cannot read the SDM landmark model at .*sdm\.bin: ENOENT/);
+  await assert.rejects(createFaceTracker({ sdmModel: join(ROOT, 'no', 'such', 'sdm.bin') }), coded('FETCH', /^cannot read the SDM landmark model at .*sdm\.bin: ENOENT$/));
   await assert.rejects(createAuRegressor({ model: join(ROOT, 'no', 'such.onnx') }), /cannot read the AU model at .*such\.onnx: ENOENT/);
   // Usable afterwards: the default models load and find the face.
   const pipeline = await createAumotion({ au: { threads: 1 } });
@@ -106,25 +115,25 @@ test('API: 1x1 and 4K frames work (a face scaled into 3840x2160 is found); wrong
     pipeline.reset();
     assert.ok((await pipeline.process(gray, W, H, 0)).face, 'a face in the 4K gray frame');
 
-    // Wrong buffer sizes, empty images, bad sizes: RangeError/TypeError naming the problem.
-    assert.throws(() => tracker.process(new Uint8Array(0), 0, 0), /frame size 0x0 is not between 1x1 and 8192x8192/);
-    assert.throws(() => tracker.process(new Uint8Array(0), 10, 10), /0 bytes is neither RGBA nor gray for 10x10/);
-    assert.throws(() => tracker.process(new Uint8Array(W * H * 4 - 1), W, H), /neither RGBA nor gray for 3840x2160/);
-    assert.throws(() => tracker.process(new Uint8Array(12), 2, 2), /neither RGBA nor gray/);
-    assert.throws(() => tracker.process(new Uint8Array(16), NaN, 2), /frame size NaN/);
-    assert.throws(() => tracker.process(new Uint8Array(16), 2.5, 2), /frame size/);
-    assert.throws(() => tracker.process(new Float32Array(16), 2, 2), /must be a Uint8Array/);
-    assert.throws(() => tracker.process(null, 2, 2), /must be a Uint8Array/);
-    await assert.rejects(pipeline.process(new Uint8Array(3), 1, 1, 0), /neither RGBA nor gray/);
+    // Wrong buffer sizes, empty images, bad sizes: BAD_ARGUMENT errors naming the problem.
+    assert.throws(() => tracker.process(new Uint8Array(0), 0, 0), coded('BAD_ARGUMENT', /^frame size 0x0 is not between 1x1 and 8192x8192$/));
+    assert.throws(() => tracker.process(new Uint8Array(0), 10, 10), coded('BAD_ARGUMENT', /^0 bytes is neither RGBA nor gray for 10x10$/));
+    assert.throws(() => tracker.process(new Uint8Array(W * H * 4 - 1), W, H), coded('BAD_ARGUMENT', /neither RGBA nor gray for 3840x2160/));
+    assert.throws(() => tracker.process(new Uint8Array(12), 2, 2), coded('BAD_ARGUMENT', /neither RGBA nor gray/));
+    assert.throws(() => tracker.process(new Uint8Array(16), NaN, 2), coded('BAD_ARGUMENT', /frame size NaN/));
+    assert.throws(() => tracker.process(new Uint8Array(16), 2.5, 2), coded('BAD_ARGUMENT', /frame size/));
+    assert.throws(() => tracker.process(new Float32Array(16), 2, 2), coded('BAD_ARGUMENT', /must be a Uint8Array/));
+    assert.throws(() => tracker.process(null, 2, 2), coded('BAD_ARGUMENT', /must be a Uint8Array/));
+    await assert.rejects(pipeline.process(new Uint8Array(3), 1, 1, 0), coded('BAD_ARGUMENT', /neither RGBA nor gray/));
     // fitBox: NaN/inf/huge/off-frame/missing boxes.
     const px = new Uint8Array(64 * 64 * 4);
     for (const b of [[NaN, 0, 20, 20], [0, 0, Infinity, 20], [0, 0, 20, -Infinity], [0, 0, 1e22, 1e22], [5000, 5000, 20, 20], [0, 0, 2, 2]]) {
-      assert.throws(() => tracker.fitBox(px, 64, 64, b), /fitBox failed \(-1\): box must be finite/, String(b));
+      assert.throws(() => tracker.fitBox(px, 64, 64, b), coded('BAD_ARGUMENT', /^fitBox failed \(-1\): box must be finite/), String(b));
     }
-    assert.throws(() => tracker.fitBox(px, 64, 64, null), /fitBox needs a box \[x, y, w, h\]/);
-    assert.throws(() => tracker.fitBox(px, 64, 64, [1, 2]), /fitBox needs a box/);
-    assert.throws(() => tracker.fitBox(new Uint8Array(0), 0, 0, [0, 0, 10, 10]), /frame size 0x0/);
-    // Landmarks for the pose solver: NaN/inf -> no pose (null), wrong length -> RangeError.
+    assert.throws(() => tracker.fitBox(px, 64, 64, null), coded('BAD_ARGUMENT', /fitBox needs a box \[x, y, w, h\]/));
+    assert.throws(() => tracker.fitBox(px, 64, 64, [1, 2]), coded('BAD_ARGUMENT', /fitBox needs a box/));
+    assert.throws(() => tracker.fitBox(new Uint8Array(0), 0, 0, [0, 0, 10, 10]), coded('BAD_ARGUMENT', /frame size 0x0/));
+    // Landmarks for the pose solver: NaN/inf -> no pose (null), wrong length -> BAD_ARGUMENT.
     for (const v of [NaN, Infinity, -Infinity]) {
       const lm = Float32Array.from(f0.landmarks);
       lm[60] = v;
@@ -132,15 +141,15 @@ test('API: 1x1 and 4K frames work (a face scaled into 3840x2160 is found); wrong
       assert.equal(await solveHeadPose(new Float32Array(136).fill(v), img.width, img.height), null);
     }
     assert.equal(await solveHeadPose(new Float32Array(136), img.width, img.height), null, 'all landmarks at one point');
-    await assert.rejects(solveHeadPose(new Float32Array(10), 640, 480), /needs 68 landmarks \(136 numbers/);
-    await assert.rejects(solveHeadPose(null, 640, 480), /needs 68 landmarks/);
+    await assert.rejects(solveHeadPose(new Float32Array(10), 640, 480), coded('BAD_ARGUMENT', /needs 68 landmarks \(136 numbers/));
+    await assert.rejects(solveHeadPose(null, 640, 480), coded('BAD_ARGUMENT', /needs 68 landmarks/));
     assert.equal(await solveHeadPose(f0.landmarks, 0, 480), null, 'a 0-wide image');
     const pose = await solveHeadPose(Float32Array.from([...f0.landmarks, 1, 2, 3]), img.width, img.height);
     assert.ok(pose?.ok, 'extra values after the 136 are ignored');
     // Tracker options: NaN/inf/unknown.
-    assert.throws(() => tracker.setOptions({ acquireThreshold: NaN }), /bad value NaN for acquireThreshold/);
-    assert.throws(() => tracker.setOptions({ detectorScaleFactor: Infinity }), /bad value Infinity/);
-    assert.throws(() => tracker.setOptions({ frobnicate: 1 }), /unknown tracker option "frobnicate"/);
+    assert.throws(() => tracker.setOptions({ acquireThreshold: NaN }), coded('BAD_OPTION', /bad value NaN for acquireThreshold: tracker option values must be finite numbers/));
+    assert.throws(() => tracker.setOptions({ detectorScaleFactor: Infinity }), coded('BAD_OPTION', /bad value Infinity/));
+    assert.throws(() => tracker.setOptions({ frobnicate: 1 }), coded('BAD_OPTION', /unknown tracker option "frobnicate"/));
     // The AU regressor: a crop of the wrong size.
     await assert.rejects(pipeline.regressor.run(new Uint8Array(10)), /the AU crop must be \d+x\d+ RGB/);
     await assert.rejects(pipeline.regressor.run(null), /the AU crop must be/);
@@ -158,26 +167,42 @@ test('API: 1x1 and 4K frames work (a face scaled into 3840x2160 is found); wrong
 
 const ONE_FRAME = [{ index: 0, time: 0, face: true, confidence: 1, box: [0, 0, 1, 1], landmarks: null, aus: new Array(24).fill(0.5), pose: { quaternion: [0, 0, 0, 1], yawPitchRoll: [0, 0, 0], translation: [0, 0, -500] } }];
 
-test('API: avatars that are not glTF, have no morph targets, are truncated or too large: loadAvatar and exportAnimationGlb', async () => {
-  assert.equal(MAX_AVATAR_BYTES, DEFAULT_MAX_AVATAR_BYTES, 'the exporter and the rig share one size limit');
+test('API: avatars that are not glTF, have no morph targets, are truncated or too large: loadAvatar and exportAnimationGlb, one message each', async () => {
   const good = await tinyGlb(['jawOpen', 'eyeBlinkLeft']);
   const noMorph = await tinyGlb();
+  const notGltf = (what) => new RegExp(`^The avatar file is not a glTF 3D model \\(\\.glb or \\.gltf\\)${what}\\. Export the avatar as glTF 2\\.0 with its blend shapes \\(morph targets\\)\\.$`);
   const cases = [
-    ['text', text('this is not a 3D model'), 'NOT_GLTF', /not a glTF 3D model/, 'NOT_GLTF', /not a glTF file/],
-    ['empty', new Uint8Array(0), 'NOT_GLTF', /is empty/, 'NOT_GLTF', /not a glTF file/],
-    ['JPEG', readFileSync(samplePhoto(1).path), 'NOT_GLTF', /JPEG image/, 'NOT_GLTF', /not a glTF file/],
-    ['no morph targets', noMorph, 'NO_MORPH_TARGETS', /has no morph targets/, 'NO_MORPH_TARGETS', /none of the 24 ARKit-style morph targets/],
-    ['truncated', good.subarray(0, good.length >> 1), 'PARSE', new RegExp(`truncated GLB file: its header says ${good.length} bytes, but the file has only ${good.length >> 1}`), 'PARSE', /truncated GLB file/],
-    ['GLB magic, garbage', Uint8Array.from([0x67, 0x6c, 0x54, 0x46, 2, 0, 0, 0, 44, 0, 0, 0, ...new Array(32).fill(7)]), 'PARSE', /could not be read/, 'PARSE', /cannot be read as glTF/],
+    ['text', text('this is not a 3D model'), 'NOT_GLTF', notGltf('')],
+    ['empty', new Uint8Array(0), 'NOT_GLTF', notGltf(': it is empty')],
+    ['JPEG', readFileSync(samplePhoto(1).path), 'NOT_GLTF', notGltf(': it looks like a JPEG image')],
+    ['no morph targets', noMorph, 'NO_MORPH_TARGETS', /^The avatar file has no morph targets \(blend shapes\), so its face cannot move\. aumotion needs ARKit blend-shape names such as eyeBlinkLeft, .+\.$/],
+    ['truncated', good.subarray(0, good.length >> 1), 'PARSE', new RegExp(`^The avatar file is a truncated GLB file: its header says ${good.length} bytes, but the file has only ${good.length >> 1}\\. Download or export it again\\.$`)],
+    ['GLB magic, 10 bytes', good.subarray(0, 10), 'PARSE', /^The avatar file is a truncated GLB file: it has only 10 bytes, less than a GLB header\. Download or export it again\.$/],
+    ['GLB magic, garbage', Uint8Array.from([0x67, 0x6c, 0x54, 0x46, 2, 0, 0, 0, 44, 0, 0, 0, ...new Array(32).fill(7)]), 'PARSE', /^The avatar file looks like a GLB file but could not be read: .+/],
   ];
-  for (const [what, bytes, rigCode, rigMessage, expCode, expMessage] of cases) {
-    await assert.rejects(loadAvatar(bytes), (e) => e instanceof AvatarError && e.code === rigCode && rigMessage.test(e.message), `loadAvatar: ${what}`);
-    await assert.rejects(exportAnimationGlb({ avatar: bytes, frames: ONE_FRAME, fps: 30 }), (e) => e instanceof AvatarError && e.code === expCode && expMessage.test(e.message), `exportAnimationGlb: ${what}`);
+  // The rig and the exporter read avatars through one binding (avatarBinding.js): the same error, code and message.
+  const same = (code, message, what) => (e) => {
+    assert.ok(e instanceof AumotionError, `${what}: expected an AumotionError, got ${e}`);
+    assert.equal(e.code, code, `${what}: ${e.message}`);
+    assert.match(e.message, message, what);
+    return true;
+  };
+  for (const [what, bytes, code, message] of cases) {
+    await assert.rejects(loadAvatar(bytes), same(code, message, `loadAvatar: ${what}`));
+    await assert.rejects(exportAnimationGlb({ avatar: bytes, frames: ONE_FRAME, fps: 30 }), same(code, message, `exportAnimationGlb: ${what}`));
   }
   // Over the size limit (a small maxBytes stands in for a huge file): refused before parsing.
-  await assert.rejects(loadAvatar(good, { maxBytes: 100 }), (e) => e.code === 'TOO_LARGE' && /is \d+ bytes; avatars are limited to 100 bytes/.test(e.message), 'rig TOO_LARGE');
-  await assert.rejects(loadAvatar(new Blob([good]), { maxBytes: 100 }), (e) => e.code === 'TOO_LARGE');
-  await assert.rejects(exportAnimationGlb({ avatar: good, frames: ONE_FRAME, maxBytes: 100 }), (e) => e.code === 'TOO_LARGE' && /limited to/.test(e.message), 'exporter TOO_LARGE');
+  const over100 = new RegExp(`^The avatar file is ${good.length} bytes; avatars are limited to 100 bytes\\.$`);
+  const namedOver100 = new RegExp(`^The avatar "big\\.glb" is ${good.length} bytes; avatars are limited to 100 bytes\\.$`);
+  for (const [what, source, message] of [['bytes', good, over100], ['Blob', new Blob([good]), over100], ['File', new File([good], 'big.glb'), namedOver100]]) {
+    await assert.rejects(loadAvatar(source, { maxBytes: 100 }), same('TOO_LARGE', message, `loadAvatar TOO_LARGE: ${what}`));
+    await assert.rejects(exportAnimationGlb({ avatar: source, frames: ONE_FRAME, maxBytes: 100 }), same('TOO_LARGE', message, `exportAnimationGlb TOO_LARGE: ${what}`));
+  }
+  // The default limit is the one MAX_AVATAR_BYTES (64 MB) for both, checked on the size before any byte is read.
+  const huge = { size: MAX_AVATAR_BYTES + 1024 * 1024, name: 'huge.glb', arrayBuffer: () => assert.fail('read a file over the limit') };
+  const hugeMessage = /^The avatar "huge\.glb" is 65\.0 MB; avatars are limited to 64\.0 MB\.$/;
+  await assert.rejects(loadAvatar(huge), same('TOO_LARGE', hugeMessage, 'loadAvatar: default limit'));
+  await assert.rejects(exportAnimationGlb({ avatar: huge, frames: ONE_FRAME }), same('TOO_LARGE', hugeMessage, 'exportAnimationGlb: default limit'));
   // Usable afterwards: the good avatar loads and exports.
   const rig = await loadAvatar(good);
   assert.deepEqual(rig.supported, ['eyeBlinkLeft', 'jawOpen']);
@@ -192,18 +217,8 @@ const ffmpeg = (...args) => {
   assert.equal(r.status, 0, String(r.stderr));
 };
 
-/** A clip of sample6's face, moving a little (as tests/cli.test.js), H.264. */
-function faceClip(path, { n = 10, fps = 10, faststart = false } = {}) {
-  const W = 640, H = 480, img = samplePhoto(6), frames = [];
-  for (let i = 0; i < n; i++) {
-    const s = 0.5 + 0.03 * Math.sin(i / 3), ang = 0.08 * Math.sin(i / 4);
-    const a = s * Math.cos(ang), b = s * Math.sin(ang), cx = 350 + 15 * Math.sin(i / 5), cy = 650;
-    frames.push(warpFrame(img, { a, b, tx: cx - (a * W / 2 - b * H / 2), ty: cy - (b * W / 2 + a * H / 2) }, W, H));
-  }
-  const r = spawnSync('ffmpeg', ['-v', 'error', '-y', '-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${W}x${H}`, '-r', String(fps), '-i', 'pipe:0',
-    '-pix_fmt', 'yuv420p', ...(faststart ? ['-movflags', '+faststart'] : []), path], { input: Buffer.concat(frames) });
-  assert.equal(r.status, 0, String(r.stderr));
-}
+/** A clip of sample6's face, moving a little (the tests' synthetic clip), H.264. */
+const faceClip = (path, opts) => writeFaceClip(path, opts);
 
 const cut = (from, to, fraction) => writeFileSync(to, readFileSync(from).subarray(0, Math.floor(readFileSync(from).length * fraction)));
 
@@ -236,12 +251,12 @@ test('CLI track: bad inputs exit 1 with one line each (file and reason); the oth
     const secs = (performance.now() - t0) / 1000;
     assert.equal(r.status, 1, r.stderr);
     const expected = {
-      'empty.mp4': /: the file is empty$/,
-      'text.mp4': /: not a readable image or video: the file contains text$/,
-      'cut-index.mp4': /: the MP4\/MOV file is truncated or incomplete: its index \(the moov atom\) is missing/,
-      'cut-data.mp4': /: the video is truncated \(the file ends early\): not one of its frames could be decoded$/,
-      'audio.mp4': /: the file has no video track$/,
-      'missing.mp4': /: no such file$/,
+      'empty.mp4': /: the file is empty \[EMPTY\]$/,
+      'text.mp4': /: not a readable image or video: the file contains text \[NOT_MEDIA\]$/,
+      'cut-index.mp4': /: the MP4\/MOV file is truncated or incomplete: its index \(the moov atom\) is missing.* \[TRUNCATED\]$/,
+      'cut-data.mp4': /: the video is truncated \(the file ends early\): not one of its frames could be decoded \[TRUNCATED\]$/,
+      'audio.mp4': /: the file has no video track \[NO_VIDEO\]$/,
+      'missing.mp4': /: no such file \[NOT_FOUND\]$/,
     };
     for (const [file, reason] of Object.entries(expected)) {
       const line = lineFor(r.stderr, file);
@@ -267,7 +282,7 @@ test('CLI track: bad inputs exit 1 with one line each (file and reason); the oth
     cut(p('long.mp4'), p('cut-late.mp4'), 0.85);
     const late = run('track', p('cut-late.mp4'), '-o', p('late.json'));
     assert.equal(late.status, 1);
-    assert.match(late.stderr, /cut-late\.mp4: the video is truncated \(the file ends early\): only \d+ of its 40 frames could be decoded/);
+    assert.match(late.stderr, /cut-late\.mp4: the video is truncated \(the file ends early\): only \d+ of its 40 frames could be decoded \[TRUNCATED\]$/m);
     assert.ok(!existsSync(p('late.json')));
   } finally {
     rmSync(dir, { recursive: true, force: true });
@@ -282,27 +297,31 @@ test('CLI export: a bad avatar or a video without a face exits 1 with one line, 
     ffmpeg('-f', 'lavfi', '-i', 'testsrc=size=320x240:rate=10:duration=1', '-pix_fmt', 'yuv420p', p('noface.mp4'));
     writeFileSync(p('not-a-glb.txt'), 'a text file, not an avatar');
     const good = await writeTestAvatars(dir, MAX_AVATAR_BYTES + 1024 * 1024); // huge.glb: just over the limit
+    mkdirSync(p('folder.glb'));
+    // The avatar binding's messages (the same as the rig's and the page's), after the path; the code last.
     const cases = [
-      ['not-a-glb.txt', /not-a-glb\.txt: NOT_GLTF: the avatar is not a glTF file/],
-      ['no-morphs.glb', /no-morphs\.glb: NO_MORPH_TARGETS: the avatar has none of the 24 ARKit-style morph targets/],
-      ['truncated.glb', /truncated\.glb: PARSE: the avatar is a truncated GLB file/],
-      ['huge.glb', /huge\.glb: TOO_LARGE: the avatar is 65\.0 MB; avatars are limited to 64 MB/],
-      ['nope.glb', /nope\.glb: no such file/],
+      ['not-a-glb.txt', /: The avatar "not-a-glb\.txt" is not a glTF 3D model \(\.glb or \.gltf\)\. Export the avatar as glTF 2\.0 with its blend shapes \(morph targets\)\. \[NOT_GLTF\]$/],
+      ['folder.glb', /: The avatar "folder\.glb" is not a glTF 3D model \(\.glb or \.gltf\): it is a folder\. .+ \[NOT_GLTF\]$/],
+      ['no-morphs.glb', /: The avatar "no-morphs\.glb" has no morph targets \(blend shapes\), so its face cannot move\. .+ \[NO_MORPH_TARGETS\]$/],
+      ['truncated.glb', /: The avatar "truncated\.glb" is a truncated GLB file: its header says \d+ bytes, but the file has only \d+\. Download or export it again\. \[PARSE\]$/],
+      ['huge.glb', /: The avatar "huge\.glb" is 65\.0 MB; avatars are limited to 64\.0 MB\. \[TOO_LARGE\]$/],
+      ['nope.glb', /: The avatar "nope\.glb" could not be read \(no such file\)\. \[NOT_FOUND\]$/],
     ];
     for (const [avatar, pattern] of cases) {
       const r = run('export', p('face.mp4'), '-o', p('out.glb'), '--avatar', p(avatar));
       assert.equal(r.status, 1, `${avatar}: ${r.stderr}`);
       assert.equal(r.stderr.trim().split('\n').length, 1, r.stderr);
-      assert.match(r.stderr, pattern);
+      assert.ok(r.stderr.startsWith(`aumotion: ${p(avatar)}: The avatar "${avatar}" `), r.stderr);
+      assert.match(r.stderr.trim(), pattern);
       assert.ok(!existsSync(p('out.glb')), `nothing written for ${avatar}`);
     }
     const none = run('export', p('noface.mp4'), '-o', p('out.glb'));
     assert.equal(none.status, 1);
-    assert.match(none.stderr.trim(), /^aumotion: .*noface\.mp4: NO_FACE: no face was found in any of its 10 frames, so there is nothing to animate \(nothing written\)$/);
+    assert.match(none.stderr.trim(), /^aumotion: .*noface\.mp4: no face was found in any of its 10 frames, so there is nothing to animate \(nothing written\) \[NO_FACE\]$/);
     assert.ok(!existsSync(p('out.glb')));
     const bad = run('export', p('not-a-glb.txt'), '-o', p('out.glb'));
     assert.equal(bad.status, 1);
-    assert.match(bad.stderr.trim(), /^aumotion: .*not-a-glb\.txt: not a readable image or video: the file contains text$/);
+    assert.match(bad.stderr.trim(), /^aumotion: .*not-a-glb\.txt: not a readable image or video: the file contains text \[NOT_MEDIA\]$/);
     // A good export still works.
     const ok = run('export', p('face.mp4'), '-o', p('out.glb'), '--avatar', p('own.glb'));
     assert.equal(ok.status, 0, ok.stderr);

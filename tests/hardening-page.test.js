@@ -18,7 +18,7 @@ import { mkdtempSync, readFileSync, readdirSync, rmSync, writeFileSync } from 'n
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { writeTestAvatars } from './helpers/gltf.js';
-import { ROOT, SKIP_FFMPEG, samplePhoto, warpFrame } from './helpers/fixtures.js';
+import { ROOT, SKIP_FFMPEG, faceFrames, samplePhoto } from './helpers/fixtures.js';
 import { SKIP_CHROMIUM, launchChromium, serveRepo } from './helpers/browser.js';
 
 const CSP = "default-src 'self'; script-src 'self' 'wasm-unsafe-eval'; worker-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; media-src 'self' blob: mediastream:; connect-src 'self' data: blob:; object-src 'none'; base-uri 'none'";
@@ -31,16 +31,6 @@ function ffmpeg(args, input) {
   assert.equal(r.status, 0, String(r.stderr));
 }
 
-/** RGBA frames of sample6's face, moving a little (as tests/cli.test.js). */
-function faceFrames(n, W = 640, H = 480) {
-  const img = samplePhoto(6), frames = [];
-  for (let i = 0; i < n; i++) {
-    const s = 0.5 + 0.03 * Math.sin(i / 3), ang = 0.08 * Math.sin(i / 4);
-    const a = s * Math.cos(ang), b = s * Math.sin(ang), cx = 350 + 15 * Math.sin(i / 5), cy = 650;
-    frames.push(warpFrame(img, { a, b, tx: cx - (a * W / 2 - b * H / 2), ty: cy - (b * W / 2 + a * H / 2) }, W, H));
-  }
-  return Buffer.concat(frames);
-}
 const raw = (w, h, fps = 10) => ['-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${w}x${h}`, '-r', String(fps), '-i', 'pipe:0'];
 
 
@@ -48,10 +38,10 @@ const raw = (w, h, fps = 10) => ['-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${
 async function makeFiles(dir) {
   const p = (name) => join(dir, name);
   const cut = (from, to, fraction) => { const b = readFileSync(p(from)); writeFileSync(p(to), b.subarray(0, Math.floor(b.length * fraction))); };
-  const face = faceFrames(10);
+  const face = Buffer.concat(faceFrames(10));
   ffmpeg([...raw(640, 480), '-pix_fmt', 'yuv420p', p('face.mp4')], face);
   ffmpeg([...raw(640, 480), '-pix_fmt', 'yuv420p', '-movflags', '+faststart', p('face-faststart.mp4')], face);
-  ffmpeg([...raw(640, 480), '-pix_fmt', 'yuv420p', '-movflags', '+faststart', p('long.mp4')], faceFrames(40));
+  ffmpeg([...raw(640, 480), '-pix_fmt', 'yuv420p', '-movflags', '+faststart', p('long.mp4')], Buffer.concat(faceFrames(40)));
   ffmpeg([...raw(640, 480), '-pix_fmt', 'yuv420p', p('camera.y4m')], face);
   writeFileSync(p('empty.mp4'), '');
   writeFileSync(p('text.mp4'), 'a text file with a video\'s name\n');

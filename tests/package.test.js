@@ -66,7 +66,8 @@ before(async () => {
   // The scratch project: ESM, the tarball plus the same vite and typescript as this repository.
   run('npm', ['init', '-y'], app);
   run('npm', ['pkg', 'set', 'type=module'], app);
-  run('npm', ['install', join(tmp, packed.filename), `vite@${lockVersion('vite')}`, `typescript@${lockVersion('typescript')}`,
+  // three is a peer dependency: the app's own copy (as in an app that already uses three.js) is the one aumotion uses.
+  run('npm', ['install', join(tmp, packed.filename), `three@${lockVersion('three')}`, `vite@${lockVersion('vite')}`, `typescript@${lockVersion('typescript')}`,
     '--prefer-offline', '--no-audit', '--no-fund', '--loglevel=error'], app, { timeout: 300_000 });
   clip = await makeClip();
   writeFileSync(join(tmp, 'frame0.rgba'), clip[0]);
@@ -92,21 +93,33 @@ test('the tarball is lean: runtime files, licences and model cards only', () => 
   assert.match(packed.version, /^\d+\.\d+\.\d+$/);
 });
 
+test('one three.js in the app: a peer dependency, installed once beside aumotion, at or above the lowest version tested', () => {
+  assert.equal(PKG.dependencies.three, undefined, 'three is not a dependency of ours');
+  assert.equal(PKG.peerDependencies.three, `>=${lockVersion('three')}`, 'the peer range starts at the version this repository tests with');
+  assert.ok(existsSync(join(app, 'node_modules', 'three', 'package.json')), 'the app has three');
+  assert.ok(!existsSync(join(app, 'node_modules', 'aumotion', 'node_modules', 'three')), 'no second copy nested under aumotion');
+  const ls = JSON.parse(run('npm', ['ls', 'three', '--all', '--json'], app).stdout);
+  const versions = new Set();
+  (function walk(deps) { for (const [name, d] of Object.entries(deps ?? {})) { if (name === 'three') versions.add(d.version); walk(d.dependencies); } })(ls.dependencies);
+  assert.deepEqual([...versions], [lockVersion('three')], 'one version of three in the whole tree');
+});
+
 test('Node (ESM, no DOM): import "aumotion", track a real face; subpath exports and the default avatar resolve', () => {
   writeFileSync(join(app, 'node-check.mjs'), `
     import { readFileSync, existsSync } from 'node:fs';
     import { fileURLToPath } from 'node:url';
-    import { createAumotion, pipelineFrameToJSON, AU_NAMES } from 'aumotion';
+    import { createAumotion, toTrackFrame, AU_NAMES, AumotionError, ERROR_CODES } from 'aumotion';
     import { AvatarRig } from 'aumotion/rig';
     import { inspectAvatar } from 'aumotion/exporter';
     import { createAumotionWorker } from 'aumotion/worker';
     const aumotion = await createAumotion();
     const f = await aumotion.process(new Uint8Array(readFileSync(process.argv[2])), ${W}, ${H}, 0);
-    const json = pipelineFrameToJSON(f);
+    const json = toTrackFrame(f);
+    const internals = ['pipelineFrameToJSON', 'frameToJSON', 'trackFrameJSON', 'OneEuroFilter', 'TrackRecording', 'MediaError', 'AvatarError'].filter((n) => n in (await import('aumotion')));
     const avatar = await inspectAvatar();
     const glb = fileURLToPath(import.meta.resolve('aumotion/avatars/aumotion-head.glb'));
     const version = JSON.parse(readFileSync(fileURLToPath(import.meta.resolve('aumotion/package.json')), 'utf8')).version;
-    console.log(JSON.stringify({ keys: Object.keys(json), face: f.face, index: f.index, aus: f.aus && Array.from(f.aus), landmarks: f.landmarks.length,
+    console.log(JSON.stringify({ keys: Object.keys(json), frameKeys: Object.keys(f), internals, errorType: typeof AumotionError, codes: Object.keys(ERROR_CODES).length, face: f.face, index: f.index, aus: f.aus && Array.from(f.aus), landmarks: f.landmarks.length,
       ypr: Array.from(f.pose.yawPitchRoll), names: AU_NAMES.length, rig: typeof AvatarRig, worker: typeof createAumotionWorker,
       avatarMeshes: avatar.meshes.length, glb: existsSync(glb), version, document: typeof document }));
     await aumotion.dispose();
@@ -115,6 +128,10 @@ test('Node (ESM, no DOM): import "aumotion", track a real face; subpath exports 
   const out = JSON.parse(r.stdout.trim().split('\n').pop());
   assert.equal(out.document, 'undefined', 'no DOM in Node');
   assert.deepEqual(out.keys, ['index', 'time', 'face', 'confidence', 'box', 'landmarks', 'pose', 'aus']);
+  assert.deepEqual(out.frameKeys, ['index', 'time', 'face', 'mode', 'confidence', 'box', 'landmarks', 'pose', 'aus', 'ms', 'width', 'height'], 'the one frame shape');
+  assert.deepEqual(out.internals, [], 'internals are not on the root export');
+  assert.equal(out.errorType, 'function');
+  assert.ok(out.codes > 20, 'the documented error codes');
   assert.equal(out.face, true, 'the face in the photo is found');
   assert.equal(out.index, 0);
   assert.equal(out.aus.length, 24);
@@ -131,13 +148,13 @@ test('Node (ESM, no DOM): import "aumotion", track a real face; subpath exports 
 
 test('TypeScript: the declarations resolve and type a frame (moduleResolution bundler and node16)', () => {
   writeFileSync(join(app, 'check.ts'), `
-    import { createAumotion, loadAvatar, AU_NAMES, createAumotionWorker, type PipelineFrame, type AumotionFrameDetail } from 'aumotion';
+    import { createAumotion, loadAvatar, AU_NAMES, createAumotionWorker, type AumotionFrame, type AumotionFrameDetail, type ErrorCode, AumotionError } from 'aumotion';
     import { AumotionAvatarElement } from 'aumotion/element';
     import { AvatarRig } from 'aumotion/rig';
     import { exportAnimationGlb } from 'aumotion/exporter';
 
     const aumotion = await createAumotion({ smoothing: { minCutoff: 0.5, beta: 2 }, tracker: { options: { detectorMaxInputSide: 640 } } });
-    const frame: PipelineFrame = await aumotion.process(new Uint8Array(640 * 480 * 4), 640, 480, 0);
+    const frame: AumotionFrame = await aumotion.process(new Uint8Array(640 * 480 * 4), 640, 480, 0);
     const index: number = frame.index;
     const time: number = frame.time;
     const face: boolean = frame.face;
@@ -157,13 +174,20 @@ test('TypeScript: the declarations resolve and type a frame (moduleResolution bu
     el.addEventListener('frame', (e) => {
       const detail = (e as CustomEvent<AumotionFrameDetail>).detail;
       const first: number | undefined = detail.aus?.[0];
-      const points: [number, number][] | null = detail.landmarks;
-      console.log(first, points);
+      const points: Float32Array = detail.landmarks;
+      const ms: number = detail.time;
+      const source: 'camera' | 'video' = detail.source;
+      console.log(first, points, ms, source);
     });
     const blob: Promise<Blob> = el.exportGlb();
     const worker = await createAumotionWorker({ worker: false });
     const inWorker: boolean = worker.info.inWorker;
     const glb: Uint8Array = await exportAnimationGlb({ frames: [] });
+    const code: ErrorCode = 'NO_FACE';
+    // @ts-expect-error not one of the documented codes
+    const badCode: ErrorCode = 'OOPS';
+    const err = new AumotionError(code, 'no face');
+    console.log(err.code, badCode);
     console.log(index, time, face, box, landmarks, aus, yaw, firstAu, wrong, blob, inWorker, glb);
   `);
   const base = { target: 'es2022', lib: ['es2022', 'dom', 'dom.iterable'], strict: true, noEmit: true, skipLibCheck: true, types: [] };
@@ -222,7 +246,7 @@ async function checkWidget(root, path, screenshot, size) {
     const withFace = state.frames.filter((f) => f.face);
     assert.ok(withFace.length >= 10, `${withFace.length} frames with a face`);
     assert.ok(state.frames.every((f) => f.tag === 'aumotion-avatar'), 'frame events come from the element');
-    assert.ok(withFace.every((f) => f.aus === 24 && f.landmarks === 68 && f.ypr === 3), 'frame details follow the track schema');
+    assert.ok(withFace.every((f) => f.aus === 24 && f.landmarks === 136 && f.ypr === 3), 'frame details are AumotionFrames (68 interleaved landmarks, pose always there)');
     assert.ok(state.frames.every((f, i) => i === 0 || (f.index > state.frames[i - 1].index && f.time >= state.frames[i - 1].time)), 'indices and times increase');
     assert.equal(state.avatar?.missing.length, 0, 'the default avatar loaded with all 24 AUs');
     assert.ok(state.hasRig && state.influences.some((v) => v > 0.01), 'the face drives the avatar\'s morph targets');

@@ -1,16 +1,18 @@
-// End to end in headless Chromium, on the production build of the page (vite build):
-// a fake camera fed from a real clip animates the avatar; a dropped video gives a .glb that
+// End to end in headless Chromium, on the production build of the page (npm run build):
+// a fake camera fed from a real clip animates the avatar and records a take (its .glb re-imports in
+// three.js and Blender with one key per camera frame); a dropped video gives a .glb that
 // gltf-validator accepts with one key per video frame, plus the .json and .csv; the page asks for
 // nothing outside its own origin. Screenshots land in tests/output/ (look at them).
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawnSync } from 'node:child_process';
-import { mkdirSync, mkdtempSync, readFileSync, rmSync } from 'node:fs';
+import { mkdirSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { ROOT, SHARED, SKIP_SHARED, SKIP_FFMPEG } from './helpers/fixtures.js';
 import { SKIP_CHROMIUM, launchChromium, serveRepo } from './helpers/browser.js';
 import { glbJson, validateGlb } from './helpers/gltf.js';
+import { SKIP_BLENDER, blenderReport } from './helpers/blender.js';
 
 const OUT = join(ROOT, 'tests', 'output');
 const CAMERA_CLIP = 'liveportrait_driving--d0.mp4';
@@ -22,16 +24,17 @@ function frameCount(path) {
   return Number(r.stdout.trim());
 }
 
-async function buildSite(outDir) {
-  const { build } = await import('vite');
-  await build({ configFile: join(ROOT, 'web', 'vite.config.js'), logLevel: 'error', build: { outDir, emptyOutDir: true } });
+/** The static site, built by the command users run (`npm run build`, into `outDir` instead of dist/). */
+function buildSite(outDir) {
+  const r = spawnSync('npm', ['run', 'build', '--', '--outDir', outDir, '--logLevel', 'error'], { cwd: ROOT, encoding: 'utf8' });
+  assert.equal(r.status, 0, `npm run build: ${r.stderr}`);
 }
 
 test('the page: live camera drives the avatar; a dropped video downloads a valid animated .glb', { skip, timeout: 900_000 }, async () => {
   const tmp = mkdtempSync(join(tmpdir(), 'aumotion-e2e-'));
   mkdirSync(OUT, { recursive: true });
   const site = join(tmp, 'site');
-  await buildSite(site);
+  buildSite(site);
   const y4m = join(tmp, 'camera.y4m');
   const ff = spawnSync('ffmpeg', ['-v', 'error', '-y', '-i', join(SHARED, 'videos', CAMERA_CLIP), '-t', '3', '-vf', 'scale=640:480,fps=25', '-pix_fmt', 'yuv420p', y4m]);
   assert.equal(ff.status, 0, String(ff.stderr));
@@ -49,7 +52,7 @@ test('the page: live camera drives the avatar; a dropped video downloads a valid
       window.__frames = [];
       document.addEventListener('frame', (e) => {
         const rig = e.target.rig;
-        window.__frames.push({ source: e.detail.source, face: e.detail.face, aus: e.detail.aus, landmarks: e.detail.landmarks?.length ?? 0, influences: rig ? rig.meshes.flatMap((m) => Array.from(m.morphTargetInfluences)) : null });
+        window.__frames.push({ source: e.detail.source, time: e.detail.time, face: e.detail.face, aus: e.detail.aus, landmarks: e.detail.landmarks?.length ?? 0, influences: rig ? rig.meshes.flatMap((m) => Array.from(m.morphTargetInfluences)) : null });
       });
     });
     await page.goto(server.url('/'));
@@ -63,7 +66,7 @@ test('the page: live camera drives the avatar; a dropped video downloads a valid
     const frames = await page.evaluate(() => window.__frames);
     const withFace = frames.filter((f) => f.source === 'camera' && f.face && f.influences);
     assert.ok(withFace.length >= 40, `${withFace.length} live frames with a face`);
-    assert.ok(withFace.every((f) => f.landmarks === 68 && f.aus.length === 24), 'frame events carry the track schema');
+    assert.ok(withFace.every((f) => f.landmarks === 136 && f.aus.length === 24), 'frame events carry an AumotionFrame: 68 interleaved (x, y) landmarks, 24 AUs');
     // The morph influences follow the clip: some target moves by more than 0.1 over 40 frames.
     const n = withFace[0].influences.length;
     let range = 0;
@@ -72,6 +75,55 @@ test('the page: live camera drives the avatar; a dropped video downloads a valid
       range = Math.max(range, Math.max(...v) - Math.min(...v));
     }
     assert.ok(range > 0.1, `largest morph influence range over the live frames: ${range.toFixed(3)}`);
+
+    const download = async (button) => {
+      const [d] = await Promise.all([page.waitForEvent('download'), page.click(button)]);
+      return readFileSync(await d.path());
+    };
+
+    // ---- a live take: Record, ~2 s of camera frames, Stop recording; it downloads like a video's result ----
+    const before = await page.evaluate(() => window.__frames.length);
+    await page.click('#record');
+    await page.waitForFunction((n) => window.__frames.length >= n + 40, before, { timeout: 120_000 });
+    await page.click('#record');
+    await page.waitForFunction(() => /^Take: \d+ camera frames/.test(document.getElementById('result-text').textContent), null, { timeout: 60_000 });
+    const during = (await page.evaluate(() => window.__frames)).slice(before).filter((f) => f.source === 'camera');
+    const take = JSON.parse((await download('#dl-json')).toString());
+    const takeFrames = take.frames.length;
+    // The take holds the frames shown while recording (a frame in flight at Record or Stop may fall either side).
+    assert.ok(Math.abs(takeFrames - during.length) <= 2, `take ${takeFrames} frames, ${during.length} frame events while recording`);
+    assert.ok(takeFrames >= 38, `${takeFrames} frames in the take`);
+    console.log(`# take: ${takeFrames} frames, ${during.length} frame events while recording, ${take.frames[takeFrames - 1].time.toFixed(2)} s`);
+    assert.equal(take.frames[0].time, 0, 'the take starts at 0');
+    const steps = take.frames.slice(1).map((f, i) => f.time - take.frames[i].time);
+    assert.ok(steps.every((d) => d > 0), 'times increase');
+    // Timed by the camera frames' timestamps: the take's steps are the frame events' steps.
+    const eventSteps = new Set(during.slice(1).map((f, i) => Math.round((f.time - during[i].time) / 10)));
+    assert.ok(steps.filter((d) => eventSteps.has(Math.round(d * 100))).length >= 0.9 * steps.length, 'the take is timed by the camera frames');
+    assert.ok(take.frames.filter((f) => f.face).length >= 0.8 * takeFrames, 'the face is in the take');
+    assert.match(take.source.file, /camera take/);
+    const takeCsv = (await download('#dl-csv')).toString().trim().split('\n');
+    assert.equal(takeCsv.length, takeFrames + 1, 'one CSV row per take frame');
+    const takeGlb = await download('#dl-glb');
+    const takeReport = await validateGlb(takeGlb);
+    assert.equal(takeReport.issues.numErrors, 0, JSON.stringify(takeReport.issues.messages.slice(0, 5)));
+    const takeJson = glbJson(takeGlb);
+    for (const ch of takeJson.animations[0].channels) assert.equal(takeJson.accessors[takeJson.animations[0].samplers[ch.sampler].input].count, takeFrames, `take keys on ${ch.target.path}: one per camera frame`);
+    writeFileSync(join(tmp, 'take.glb'), takeGlb);
+    // Re-imported by three.js: GLTFLoader plays the take, the face moves.
+    const repo = await serveRepo({ '/take.glb': takeGlb });
+    try {
+      const p2 = await context.newPage();
+      await p2.goto(repo.url('/tests/browser/export-playback.html'));
+      await p2.waitForFunction(() => typeof window.playback === 'function');
+      const played = await p2.evaluate(([t]) => window.playback('/take.glb', t, 'Head'), [take.frames.map((f) => f.time)]);
+      assert.equal(played.clips[0].name, 'aumotion');
+      assert.ok(played.clips[0].tracks.every((k) => k.keys === takeFrames), 'three.js: one key per take frame');
+      assert.ok(Math.abs(played.clips[0].duration - take.frames[takeFrames - 1].time) < 1e-3, 'three.js: the clip lasts the take');
+      await p2.close();
+    } finally {
+      repo.close();
+    }
     await page.click('#stop');
 
     // ---- video -> animation ----
@@ -89,10 +141,6 @@ test('the page: live camera drives the avatar; a dropped video downloads a valid
     assert.equal(videoEvents.length, expected, 'one frame event per video frame');
     assert.ok(videoEvents.some((f) => f.face) && videoEvents.some((f) => !f.face));
 
-    const download = async (button) => {
-      const [d] = await Promise.all([page.waitForEvent('download'), page.click(button)]);
-      return readFileSync(await d.path());
-    };
     const glb = await download('#dl-glb');
     const report = await validateGlb(glb);
     assert.equal(report.issues.numErrors, 0, JSON.stringify(report.issues.messages.slice(0, 5)));
@@ -112,6 +160,14 @@ test('the page: live camera drives the avatar; a dropped video downloads a valid
     assert.equal(csv.length, expected + 1);
     assert.equal(csv[0].split(',').length, 3 + 24 + 3);
     await context.close();
+    if (!SKIP_BLENDER) {
+      // Re-imported by Blender: the take's 24 shape-key curves and the head rotation, one key per camera frame.
+      const report = blenderReport(join(tmp, 'take.glb'));
+      const curves = Object.values(report.objects.Face?.shape_key_curves ?? {});
+      assert.equal(curves.length, 24, 'Blender: 24 shape-key curves');
+      assert.ok(curves.every((c) => c.keys === takeFrames), 'Blender: one key per take frame');
+      assert.ok(Object.keys(report.objects.Head?.curves ?? {}).some((k) => k.startsWith('rotation_quaternion')), 'Blender: the head rotation');
+    }
   } finally {
     await browser.close();
     server.close();

@@ -7,16 +7,25 @@ subject's left eye, which is on the image's RIGHT in a non-mirrored photo.
 MediaPipe's own Left/Right was checked against our tracker's eye aspect ratios on wink clips
 (check_left_right.py; numbers in DATASET.md): see TEACHER_LR_IS_IMAGE_SIDE below.
 """
+import re
+from pathlib import Path
+
 import numpy as np
 
-AU_NAMES = (
-    "eyeBlinkLeft", "eyeBlinkRight", "eyeWideLeft", "eyeWideRight",
-    "browDownLeft", "browDownRight", "browOuterUpLeft", "browOuterUpRight",
-    "jawOpen", "jawLeft", "jawRight",
-    "mouthSmileLeft", "mouthSmileRight", "mouthStretchLeft", "mouthStretchRight",
-    "mouthRollUpper", "mouthRollLower", "jawForward",
-    "mouthUpperUp", "mouthLowerDown", "mouthFrown", "mouthPucker", "cheekPuff", "noseSneer",
-)
+
+def _from_au_names_js():
+    """AU_NAMES and ARKIT_SPLIT_AUS from web/src/auNames.js, their one home (the runtime's list):
+    training and the browser can never disagree on the order or on which AUs ARKit splits."""
+    src = (Path(__file__).resolve().parents[2] / "web" / "src" / "auNames.js").read_text()
+    names = re.search(r"export const AU_NAMES = Object\.freeze\(\[(.*?)\]\)", src, re.S)
+    split = re.search(r"export const ARKIT_SPLIT_AUS = new Set\(\[(.*?)\]\)", src, re.S)
+    if not names or not split:
+        raise RuntimeError("web/src/auNames.js no longer declares AU_NAMES / ARKIT_SPLIT_AUS as models/au/aus.py reads them")
+    ids = lambda body: tuple(re.findall(r"'([A-Za-z]+)'", body))  # noqa: E731
+    return ids(names.group(1)), ids(split.group(1))
+
+
+AU_NAMES, ARKIT_SPLIT_AUS = _from_au_names_js()
 NUM_AUS = len(AU_NAMES)
 AU_INDEX = {n: i for i, n in enumerate(AU_NAMES)}
 
@@ -39,8 +48,8 @@ BS_INDEX = {n: i for i, n in enumerate(BLENDSHAPE_NAMES)}
 # the subject's own left, as in ARKit (False = no swap needed). See DATASET.md for the numbers.
 TEACHER_LR_IS_IMAGE_SIDE = False
 
-# AUs averaged over the teacher's Left and Right.
-_MEAN_LR = ("mouthUpperUp", "mouthLowerDown", "mouthFrown", "noseSneer")
+# AUs averaged over the teacher's Left and Right (the ones ARKit splits).
+_MEAN_LR = ARKIT_SPLIT_AUS
 
 
 def _swap_lr_name(name):

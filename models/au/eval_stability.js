@@ -32,7 +32,7 @@ function smooth(seq, fps, setting) {
   const s = new AuSmoother(setting);
   return seq.map((a, i) => {
     if (!a) { s.reset(); return null; }
-    return Float32Array.from(s.filter(a, i / fps));
+    return Float32Array.from(s.filter(a, (i * 1000) / fps)); // ms
   });
 }
 

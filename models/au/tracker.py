@@ -5,8 +5,12 @@ wasm/src/capi.cpp, loaded from the native build build/native/libaumotion.so
     t = Tracker()                 # loads models/sdm68.bin and models/face_detector.bin
     t.reset()                     # before each new photo or clip
     r = t.process(rgba)           # HxWx4 uint8; None (no face) or a TrackResult
+
+The result layout and the option keys are not copied here: the core reports them (au_abi_json,
+defined once in wasm/src/abi.hpp), read once at import by abi().
 """
 import ctypes
+import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,18 +22,10 @@ MODELS = ROOT / "models"
 sys.path.insert(0, str(ROOT / "models" / "tools"))
 import native  # noqa: E402  (loads build/native/libaumotion.so, or says how to build it)
 
-# Option keys of au_tracker_set_option (capi.cpp).
-OPT_ACQUIRE, OPT_KEEP, OPT_MIN_EYE_DIST, OPT_DET_MAX_SIDE, OPT_DET_MIN_NEIGHBORS, OPT_DET_SCALE = range(6)
-
-# Result layout (capi.cpp kRes*).
-RES_FACE, RES_MODE, RES_CONF, RES_BOX, RES_LM = 0, 1, 2, 3, 7
-RES_QUAT = RES_LM + 136
-RES_YPR = RES_QUAT + 4
-RES_TRANS = RES_YPR + 3
-RES_REPROJ = RES_TRANS + 3
-RES_POSE_OK = RES_REPROJ + 1
+ABI_VERSION = 1  # the version of the core's ABI this code reads (wasm/src/abi.hpp kVersion)
 
 _declared = False
+_abi = None
 
 
 def lib():
@@ -59,8 +55,48 @@ def lib():
         L.au_tracker_reset.argtypes = [vp]
         L.au_tracker_set_option.argtypes = [vp, i, f]
         L.au_tracker_set_option.restype = i
+        if hasattr(L, "au_abi_json"):
+            L.au_abi_json.restype = ctypes.c_char_p
         _declared = True
     return L
+
+
+def abi():
+    """The core's ABI as it reports it (au_abi_json): {"version", "maxFrameSide", "resultSize",
+    "result": {field: {"offset", "length"}}, "poseSize", "pose", "options": {name: key},
+    "modes": [...], "status": {name: code}}. Read once."""
+    global _abi
+    if _abi is None:
+        L = lib()
+        if not hasattr(L, "au_abi_json"):
+            raise SystemExit(f"{native.LIB_PATH} is older than this code (no au_abi_json): run `bash wasm/build-native.sh`")
+        a = json.loads(L.au_abi_json().decode())
+        if a["version"] != ABI_VERSION:
+            raise SystemExit(f"{native.LIB_PATH} has ABI version {a['version']}, this code reads {ABI_VERSION}: rebuild it")
+        _abi = a
+    return _abi
+
+
+def _field(name):
+    """The slice of the result array that holds `name`."""
+    f = abi()["result"][name]
+    return slice(f["offset"], f["offset"] + f["length"])
+
+
+# Option keys of au_tracker_set_option, by the core's names (set_option also takes the names).
+_OPTIONS = abi()["options"]
+OPT_ACQUIRE = _OPTIONS["acquireThreshold"]
+OPT_KEEP = _OPTIONS["keepThreshold"]
+OPT_MIN_EYE_DIST = _OPTIONS["minEyeDistance"]
+OPT_DET_MAX_SIDE = _OPTIONS["detectorMaxInputSide"]
+OPT_DET_MIN_NEIGHBORS = _OPTIONS["detectorMinNeighbors"]
+OPT_DET_SCALE = _OPTIONS["detectorScaleFactor"]
+
+# Slices of the result array (au_tracker_result), from the core's layout.
+RES_CONF = _field("confidence")
+RES_LM = _field("landmarks")
+RES_YPR = _field("yawPitchRoll")
+RES_POSE_OK = _field("poseOk")
 
 
 @dataclass
@@ -78,7 +114,9 @@ class Tracker:
         self._h = L.au_tracker_create()
         if not self._h:
             raise MemoryError("au_tracker_create failed")
-        self._n = L.au_result_size()
+        self._n = abi()["resultSize"]
+        if L.au_result_size() != self._n:
+            raise RuntimeError(f"au_result_size() {L.au_result_size()} != the ABI's resultSize {self._n}")
         for fn, path in ((L.au_tracker_load_sdm, sdm), (L.au_tracker_load_detector, detector)):
             buf = np.frombuffer(Path(path).read_bytes(), np.uint8).copy()
             rc = fn(self._h, buf.ctypes.data_as(ctypes.POINTER(ctypes.c_uint8)), len(buf))
@@ -86,8 +124,13 @@ class Tracker:
                 raise ValueError(f"{path}: {L.au_tracker_error(self._h).decode()}")
 
     def set_option(self, key, value):
+        """`key`: an OPT_* key or the core's option name (e.g. "detectorMaxInputSide")."""
+        if isinstance(key, str):
+            if key not in _OPTIONS:
+                raise ValueError(f"unknown tracker option {key!r} (known: {', '.join(_OPTIONS)})")
+            key = _OPTIONS[key]
         if self._L.au_tracker_set_option(self._h, int(key), float(value)) != 0:
-            raise ValueError(f"bad tracker option {key}={value}")
+            raise ValueError(f"bad tracker option {key}={value}: {self._L.au_tracker_error(self._h).decode()}")
 
     def reset(self):
         self._L.au_tracker_reset(self._h)
@@ -97,7 +140,7 @@ class Tracker:
         assert rgba.ndim == 3 and rgba.shape[2] == 4 and rgba.dtype == np.uint8
         ptr = self._L.au_tracker_frame_buffer(self._h, w, h, 4)
         if not ptr:
-            raise ValueError(f"frame of {w}x{h} rejected")
+            raise ValueError(f"frame of {w}x{h} rejected: {self._L.au_tracker_error(self._h).decode()}")
         ctypes.memmove(ptr, np.ascontiguousarray(rgba).ctypes.data, w * h * 4)
         return w, h
 
@@ -119,10 +162,10 @@ class Tracker:
             return None
         res = np.ctypeslib.as_array(self._L.au_tracker_result(self._h), (self._n,)).copy()
         return TrackResult(
-            confidence=float(res[RES_CONF]),
-            landmarks=res[RES_LM:RES_LM + 136].reshape(68, 2).astype(np.float32),
-            yaw_pitch_roll=res[RES_YPR:RES_YPR + 3].astype(np.float32),
-            pose_ok=bool(res[RES_POSE_OK] > 0),
+            confidence=float(res[RES_CONF][0]),
+            landmarks=res[RES_LM].reshape(68, 2).astype(np.float32),
+            yaw_pitch_roll=res[RES_YPR].astype(np.float32),
+            pose_ok=bool(res[RES_POSE_OK][0] > 0),
         )
 
     def __del__(self):

@@ -169,6 +169,9 @@ def main():
                     help="weight of a synthetic sample's AUs: the net tells the domains apart, and without it keeps the teacher's habits")
     ap.add_argument("--dead-weight", type=float, default=0.2,
                     help="the teacher's ~0 on TEACHER_DEAD AUs counts this fraction of the AU's weight (0: left out)")
+    ap.add_argument("--synth-positive-weight", type=float, default=1.0,
+                    help="extra factor on a synthetic AU whose label is > 0: each AU is set in ~6 %% of the renders, "
+                         "and plain squared error lets a net shrink rare, subtle shapes toward 0")
     ap.add_argument("--batch", type=int, default=128)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--width", type=float, default=1.0)
@@ -219,8 +222,10 @@ def main():
             sidx = np.sort(synth_order[b])
             x = torch.from_numpy(np.concatenate([crops[idx], synth["crops"][sidx]])).permute(0, 3, 1, 2).float() / 255
             y = torch.from_numpy(np.concatenate([labels[idx], synth["labels"][sidx]]))
-            w = torch.cat([teacher_w.expand(len(idx), -1), torch.full((len(sidx), 24), args.synth_weight)])
             x, y = augment(x, y, gen)
+            # after augment: a flip swaps the Left/Right labels, and the weights follow the labels
+            ws = args.synth_weight * torch.where(y[len(idx):] > 0, args.synth_positive_weight, 1.0)
+            w = torch.cat([teacher_w.expand(len(idx), -1), ws])
             loss = (((model(x) - y) ** 2) * w).sum(1).mean()
             opt.zero_grad()
             loss.backward()
@@ -242,6 +247,7 @@ def main():
            "label_sources": label_sources(args.dead_weight),
            "synthetic_train_samples": int(len(synth["labels"])), "synth_fraction": args.synth_fraction,
            "dead_weight": args.dead_weight, "synth_weight": args.synth_weight,
+           "synth_positive_weight": args.synth_positive_weight,
            "jitter_sum_abs_delta_per_frame": jitter(model, data, va),
            "input": [3, INPUT, INPUT], "epochs": args.epochs, "train_samples": int(len(tr)),
            "parameters": int(sum(p.numel() for p in model.parameters())),

@@ -21,8 +21,8 @@ import { gzipSync } from 'node:zlib';
 import { createFaceTracker } from '../../web/src/faceTracker.js';
 import { loadCore } from '../../web/src/core.js';
 import { createAuRegressor, AU_INPUT_SIZE, AU_MODEL_FLOAT_URL } from '../../web/src/auRegressor.js';
-import { AU_NAMES } from '../../web/src/auNames.js';
-import { ROOT, SHARED, HAVE_SHARED, HAVE_FFMPEG, samplePhoto, warpFrame } from '../helpers/fixtures.js';
+import { ARKIT_SPLIT_AUS, AU_NAMES, arkitShapesOf } from '../../web/src/auNames.js';
+import { ROOT, SHARED, HAVE_SHARED, HAVE_FFMPEG, faceFrames } from '../helpers/fixtures.js';
 import { HAVE_CHROMIUM, CHROMIUM_ARGS, IMPORT_MAP, serveRepo, launchChromium } from '../helpers/browser.js';
 import { stats, timeStages } from './stages.js';
 import { loadClip, measureThroughput } from '../../web/src/node/throughput.js';
@@ -52,16 +52,8 @@ const MEMORY_ARGS = ['--enable-precise-memory-info'];
 // Frames
 
 
-function syntheticFrames(count) {
-  const img = samplePhoto(6);
-  const frames = [];
-  for (let i = 0; i < count; i++) {
-    const s = 0.5 + 0.05 * Math.sin(i / 10), ang = 0.1 * Math.sin(i / 15);
-    const a = s * Math.cos(ang), b = s * Math.sin(ang), cx = 350 + 20 * Math.sin(i / 8), cy = 650;
-    frames.push(warpFrame(img, { a, b, tx: cx - (a * W / 2 - b * H / 2), ty: cy - (b * W / 2 + a * H / 2) }, W, H));
-  }
-  return frames;
-}
+/** The bench's clip: sample6's face moving a little more and more slowly than the tests' clip. */
+const syntheticFrames = (count) => faceFrames(count, { width: W, height: H, scale: [0.05, 10], turn: [0.1, 15], pan: [20, 8] });
 
 // ---------------------------------------------------------------------------------------------
 // Node (WASM) and native
@@ -246,9 +238,8 @@ async function benchChromium(sets) {
 // ---------------------------------------------------------------------------------------------
 // Agreement with MediaPipe (the mapping of models/au/aus.py and the pose of models/au/teacher.py)
 
-// AUs averaged over MediaPipe's Left and Right (aus.py _MEAN_LR); MediaPipe's Left is the
-// subject's own left like ours (aus.py TEACHER_LR_IS_IMAGE_SIDE = False): no swap.
-const MEAN_LR = new Set(['mouthUpperUp', 'mouthLowerDown', 'mouthFrown', 'noseSneer']);
+// The AUs ARKit splits are the mean of MediaPipe's Left and Right (as aus.py maps them in training);
+// MediaPipe's Left is the subject's own left like ours (aus.py TEACHER_LR_IS_IMAGE_SIDE = False): no swap.
 
 function mediapipeAus(scores, names) {
   const at = new Map(names.map((n, i) => [n, i]));
@@ -256,7 +247,10 @@ function mediapipeAus(scores, names) {
     if (!at.has(n)) throw new Error(`MediaPipe has no blendshape "${n}"`);
     return scores[at.get(n)];
   };
-  return AU_NAMES.map((au) => Math.min(1, Math.max(0, MEAN_LR.has(au) ? 0.5 * get(`${au}Left`) + 0.5 * get(`${au}Right`) : get(au))));
+  return AU_NAMES.map((au) => {
+    const shapes = arkitShapesOf(au);
+    return Math.min(1, Math.max(0, shapes.reduce((sum, n) => sum + get(n), 0) / shapes.length));
+  });
 }
 
 const det3 = (m) => m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
@@ -614,7 +608,7 @@ function report({ rows, chromium, cold, startedAt, seconds, load0, load1 }) {
     L.push('## Agreement with MediaPipe (same frames, frames where both found a face)', '');
     if (!HAVE_MP) L.push(NA_MP, '');
     else {
-      L.push(`MediaPipe's 52 blendshapes mapped to our 24 AUs as in training (models/au/aus.py: same names, \`mouthUpperUp mouthLowerDown mouthFrown noseSneer\` = mean of Left and Right, clipped to 0..1); its head angles from the facial transformation matrix as in models/au/teacher.py (nearest rotation, R = Ry(yaw)·Rx(−pitch)·Rz(roll)). ` +
+      L.push(`MediaPipe's 52 blendshapes mapped to our 24 AUs as in training (models/au/aus.py: same names, \`${[...ARKIT_SPLIT_AUS].join(' ')}\` = mean of Left and Right, clipped to 0..1); its head angles from the facial transformation matrix as in models/au/teacher.py (nearest rotation, R = Ry(yaw)·Rx(−pitch)·Rz(roll)). ` +
         `"ours" = the pipeline's output (1€-filtered), "raw" = the model's output before the filter. MAE over all 24 AUs; r = Pearson per AU, averaged over the AUs that move in MediaPipe on that clip (sd ≥ ${ACTIVE_SD}).`, '');
       L.push('| clip | frames | AU MAE ours / raw | mean r ours / raw (AUs) | yaw MAE ° (mean ours − MP) | pitch MAE ° (mean) | roll MAE ° (mean) |');
       L.push('|---|---|---|---|---|---|---|');

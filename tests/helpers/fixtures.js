@@ -20,6 +20,32 @@ export function samplePhoto(n) {
 }
 
 /**
+ * RGBA frames of sample6's face moving and turning a little, the tests' and the benchmark's
+ * synthetic clip: frame i is the photo scaled by 0.5 + scale[0]·sin(i/scale[1]), turned by
+ * turn[0]·sin(i/turn[1]) rad, its point (x + pan[0]·sin(i/pan[1]), y) at the frame's centre.
+ * Frames listed in `gap` are plain grey (no face).
+ * @returns {Uint8Array[]}
+ */
+export function faceFrames(n, { width = 640, height = 480, x = 350, y = 650, scale = [0.03, 3], turn = [0.08, 4], pan = [15, 5], gap = [] } = {}) {
+  const img = samplePhoto(6), frames = [];
+  for (let i = 0; i < n; i++) {
+    if (gap.includes(i)) { frames.push(new Uint8Array(width * height * 4).fill(128)); continue; }
+    const s = 0.5 + scale[0] * Math.sin(i / scale[1]), ang = turn[0] * Math.sin(i / turn[1]);
+    const a = s * Math.cos(ang), b = s * Math.sin(ang), cx = x + pan[0] * Math.sin(i / pan[1]);
+    frames.push(warpFrame(img, { a, b, tx: cx - (a * width / 2 - b * height / 2), ty: y - (b * width / 2 + a * height / 2) }, width, height));
+  }
+  return frames;
+}
+
+/** faceFrames() encoded by ffmpeg as an H.264 clip at `path` (`faststart`: the index up front). */
+export function writeFaceClip(path, { n = 10, fps = 10, faststart = false, ...motion } = {}) {
+  const width = motion.width ?? 640, height = motion.height ?? 480;
+  const r = spawnSync('ffmpeg', ['-v', 'error', '-y', '-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${width}x${height}`, '-r', String(fps), '-i', 'pipe:0',
+    '-pix_fmt', 'yuv420p', ...(faststart ? ['-movflags', '+faststart'] : []), path], { input: Buffer.concat(faceFrames(n, motion)), maxBuffer: 1 << 28 });
+  if (r.status !== 0) throw new Error(`ffmpeg could not write ${path}: ${r.stderr}`);
+}
+
+/**
  * Renders a frame of `out` size from `src` through the affine map frame -> source
  * (x_s = a*x - b*y + tx, y_s = b*x + a*y + ty), bilinear, into `dst` (reused).
  */

@@ -1,11 +1,16 @@
 // The C ABI of the core, exported to JavaScript (emscripten) and to native tools.
-// Every entry point validates its arguments and reports errors as codes plus a message, so a bad
-// call from JS can never corrupt memory or abort the module.
+// Every entry point validates its arguments and reports errors as codes plus a message (every
+// failure sets the text au_tracker_error returns), so a bad call from JS can never corrupt memory
+// or abort the module. The layouts, option keys, modes and codes are defined once, in abi.hpp, and
+// reported to callers at run time by au_abi_json().
 #include <cmath>
 #include <cstring>
+#include <initializer_list>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
+#include "abi.hpp"
 #include "face_crop.hpp"
 #include "face_tracker.hpp"
 
@@ -13,16 +18,37 @@ using namespace aumotion;
 
 namespace {
 
-constexpr int kMaxSide = 8192;  // 8K frames; anything larger is rejected, not allocated
+using abi::Result;
+using abi::Pose;
+using abi::Option;
+constexpr int kMaxSide = abi::kMaxFrameSide;
+constexpr int kResSize = abi::kResultSize;
+constexpr int kOk = int(abi::Status::ok), kErrArgs = int(abi::Status::args), kErrModel = int(abi::Status::model),
+              kErrNotReady = int(abi::Status::notReady), kErrSize = int(abi::Status::size);
 
-// Result layout shared with web/src/faceTracker.js (RESULT_* offsets there).
-enum : int {
-  kResFace = 0, kResMode = 1, kResConfidence = 2, kResBox = 3, kResLandmarks = 7,
-  kResQuaternion = 7 + 136, kResYawPitchRoll = kResQuaternion + 4, kResTranslation = kResYawPitchRoll + 3,
-  kResReproj = kResTranslation + 3, kResPoseOk = kResReproj + 1, kResSize = kResPoseOk + 1
-};
+// abi.hpp's field lengths are those of the C++ results they are copied from.
+constexpr int floats(size_t bytes) { return int(bytes / sizeof(float)); }
+static_assert(abi::length(Result::landmarks) == floats(sizeof(Shape68::p)) && abi::length(Result::box) == floats(sizeof(Box)),
+              "abi.hpp: landmarks and box of FrameResult");
+static_assert(abi::length(Result::quaternion) == floats(sizeof(HeadPose::quaternion)) &&
+              abi::length(Result::yawPitchRoll) == floats(sizeof(HeadPose::yawPitchRoll)) &&
+              abi::length(Result::translation) == floats(sizeof(HeadPose::translation)) &&
+              abi::length(Result::face) == 1 && abi::length(Result::mode) == 1 && abi::length(Result::confidence) == 1 &&
+              abi::length(Result::reprojectionError) == 1 && abi::length(Result::poseOk) == 1,
+              "abi.hpp: the result's pose fields are HeadPose's");
+static_assert(abi::length(Pose::quaternion) == abi::length(Result::quaternion) &&
+              abi::length(Pose::yawPitchRoll) == abi::length(Result::yawPitchRoll) &&
+              abi::length(Pose::translation) == abi::length(Result::translation) && abi::length(Pose::reprojectionError) == 1,
+              "abi.hpp: au_solve_pose's fields are HeadPose's");
+static_assert(int(abi::Mode::none) == int(TrackMode::None) && int(abi::Mode::detected) == int(TrackMode::Detected) &&
+              int(abi::Mode::tracked) == int(TrackMode::Tracked) && int(abi::Mode::count) == 3, "abi.hpp: modes are TrackMode");
 
-enum : int { kOk = 0, kErrArgs = -1, kErrModel = -2, kErrNotReady = -3, kErrSize = -4 };
+constexpr int at(Result f) { return abi::offset(f); }
+constexpr int at(Pose f) { return abi::offset(f); }
+
+// The error of the last failed call that had no tracker to hold it (a null handle, au_tracker_create,
+// au_solve_pose): au_tracker_error(NULL) returns it.
+thread_local std::string gLastError;
 
 struct Handle {
   FaceTracker tracker;
@@ -33,40 +59,79 @@ struct Handle {
   std::string error;
 };
 
+// Every failure goes through here: the code is returned, the reason kept for au_tracker_error.
+int fail(Handle* h, int code, std::string message) {
+  (h ? h->error : gLastError) = std::move(message);
+  return code;
+}
+template <class T>
+T* failNull(Handle* h, std::string message) {
+  fail(h, kErrArgs, std::move(message));
+  return nullptr;
+}
+
 void writeResult(Handle& h, const FrameResult& r) {
   float* o = h.result;
   std::memset(o, 0, sizeof(h.result));
-  o[kResFace] = r.face ? 1.f : 0.f;
-  o[kResMode] = float(int(r.mode));
-  o[kResConfidence] = r.confidence;
+  o[at(Result::face)] = r.face ? 1.f : 0.f;
+  o[at(Result::mode)] = float(int(r.mode));
+  o[at(Result::confidence)] = r.confidence;
   if (r.mode == TrackMode::None) return;  // fitBox reports its fit even when rejected (face = 0)
-  o[kResBox] = r.box.x; o[kResBox + 1] = r.box.y; o[kResBox + 2] = r.box.w; o[kResBox + 3] = r.box.h;
-  std::memcpy(o + kResLandmarks, r.landmarks.p, sizeof(r.landmarks.p));
-  std::memcpy(o + kResQuaternion, r.pose.quaternion, 4 * sizeof(float));
-  std::memcpy(o + kResYawPitchRoll, r.pose.yawPitchRoll, 3 * sizeof(float));
-  std::memcpy(o + kResTranslation, r.pose.translation, 3 * sizeof(float));
-  o[kResReproj] = r.pose.reprojRms;
-  o[kResPoseOk] = r.pose.ok ? 1.f : 0.f;
+  float* box = o + at(Result::box);
+  box[0] = r.box.x; box[1] = r.box.y; box[2] = r.box.w; box[3] = r.box.h;
+  std::memcpy(o + at(Result::landmarks), r.landmarks.p, sizeof(r.landmarks.p));
+  std::memcpy(o + at(Result::quaternion), r.pose.quaternion, sizeof(r.pose.quaternion));
+  std::memcpy(o + at(Result::yawPitchRoll), r.pose.yawPitchRoll, sizeof(r.pose.yawPitchRoll));
+  std::memcpy(o + at(Result::translation), r.pose.translation, sizeof(r.pose.translation));
+  o[at(Result::reprojectionError)] = r.pose.reprojRms;
+  o[at(Result::poseOk)] = r.pose.ok ? 1.f : 0.f;
 }
 
 using ModelLoader = bool (FaceTracker::*)(const uint8_t*, size_t, std::string*);
 
 int loadModel(void* p, const uint8_t* bytes, int size, const char* what, ModelLoader load) {
   auto* h = static_cast<Handle*>(p);
-  if (!h) return kErrArgs;
-  if (!bytes || size <= 0) {
-    h->error = std::string(what) + ": the file is empty";
-    return kErrModel;
-  }
-  return (h->tracker.*load)(bytes, size_t(size), &h->error) ? kOk : kErrModel;
+  if (!h) return fail(h, kErrArgs, std::string(what) + ": null tracker");
+  if (!bytes || size <= 0) return fail(h, kErrModel, std::string(what) + ": the file is empty");
+  h->error.clear();
+  if ((h->tracker.*load)(bytes, size_t(size), &h->error)) return kOk;
+  if (h->error.empty()) h->error = std::string(what) + ": the file cannot be loaded";
+  return kErrModel;
 }
 
 bool validSize(int w, int h) { return w > 0 && h > 0 && w <= kMaxSide && h <= kMaxSide; }
 
-// Gray view of the frame buffer (converting RGBA in place into the reused gray image).
+// Error messages: the parts joined, numbers as decimal text.
+std::string cat(std::initializer_list<std::string_view> parts) {
+  std::string s;
+  for (std::string_view p : parts) s.append(p.data(), p.size());
+  return s;
+}
+std::string str(int v) { return std::to_string(v); }
+
+// Why a frame of w x h x channels cannot be used (empty when it can); `buffer` = bytes the tracker
+// holds, or -1 where the buffer is about to be made. (8192 x 8192 x 4 bytes fit an int.)
+std::string frameProblem(int w, int hgt, int channels, int buffer) {
+  if (!validSize(w, hgt)) {
+    return cat({"frame size ", str(w), "x", str(hgt), " is not between 1x1 and ", str(kMaxSide), "x", str(kMaxSide)});
+  }
+  if (channels != 1 && channels != 4) return cat({"channels must be 1 (gray) or 4 (RGBA), not ", str(channels)});
+  const int need = w * hgt * channels;
+  if (buffer >= 0 && buffer < need) {
+    return cat({"a ", str(w), "x", str(hgt), " frame of ", str(channels), " channels needs ", str(need),
+                " bytes, but the frame buffer holds ", str(buffer), " (call au_tracker_frame_buffer with this size first)"});
+  }
+  return {};
+}
+
+// Gray view of the frame buffer (converting RGBA in place into the reused gray image); on failure
+// the reason is in h.error.
 bool frameView(Handle& h, int w, int hgt, int channels, GrayView& view) {
-  if (!validSize(w, hgt) || (channels != 1 && channels != 4)) return false;
-  if (h.frame.size() < size_t(w) * size_t(hgt) * size_t(channels)) return false;
+  std::string problem = frameProblem(w, hgt, channels, int(h.frame.size()));
+  if (!problem.empty()) {
+    fail(&h, kErrSize, std::move(problem));
+    return false;
+  }
   if (channels == 1) {
     view = GrayView{h.frame.data(), w, hgt, w};
   } else {
@@ -76,16 +141,94 @@ bool frameView(Handle& h, int w, int hgt, int channels, GrayView& view) {
   return true;
 }
 
+// The ABI of abi.hpp as JSON (au_abi_json), built once from tables the X-macros fill.
+struct AbiEntry {
+  const char* name;
+  int offset;  // -1: none (a plain name -> value entry)
+  int value;   // the length of a field, or the value of a name
+};
+constexpr AbiEntry kAbiResult[] = {
+#define AU_X(name, length) {#name, abi::offset(Result::name), length},
+    AU_RESULT_FIELDS(AU_X)
+#undef AU_X
+};
+constexpr AbiEntry kAbiPose[] = {
+#define AU_X(name, length) {#name, abi::offset(Pose::name), length},
+    AU_POSE_FIELDS(AU_X)
+#undef AU_X
+};
+constexpr AbiEntry kAbiOptions[] = {
+#define AU_X(name) {#name, -1, int(Option::name)},
+    AU_OPTIONS(AU_X)
+#undef AU_X
+};
+constexpr AbiEntry kAbiStatus[] = {
+#define AU_X(name, value) {#name, -1, value},
+    AU_ERRORS(AU_X)
+#undef AU_X
+};
+constexpr const char* kAbiModes[] = {
+#define AU_X(name) #name,
+    AU_MODES(AU_X)
+#undef AU_X
+};
+
+void appendObject(std::string& j, const char* key, const AbiEntry* entries, size_t n) {
+  j += ",\"";
+  j += key;
+  j += "\":{";
+  for (size_t i = 0; i < n; ++i) {
+    j += i ? ",\"" : "\"";
+    j += entries[i].name;
+    j += "\":";
+    if (entries[i].offset < 0) {
+      j += str(entries[i].value);
+    } else {
+      j += cat({"{\"offset\":", str(entries[i].offset), ",\"length\":", str(entries[i].value), "}"});
+    }
+  }
+  j += "}";
+}
+
+std::string buildAbiJson() {
+  std::string j = cat({"{\"version\":", str(abi::kVersion), ",\"maxFrameSide\":", str(abi::kMaxFrameSide),
+                       ",\"resultSize\":", str(abi::kResultSize), ",\"poseSize\":", str(abi::kPoseSize)});
+  appendObject(j, "result", kAbiResult, sizeof(kAbiResult) / sizeof(AbiEntry));
+  appendObject(j, "pose", kAbiPose, sizeof(kAbiPose) / sizeof(AbiEntry));
+  appendObject(j, "options", kAbiOptions, sizeof(kAbiOptions) / sizeof(AbiEntry));
+  appendObject(j, "status", kAbiStatus, sizeof(kAbiStatus) / sizeof(AbiEntry));
+  j += ",\"modes\":[";
+  for (size_t i = 0; i < sizeof(kAbiModes) / sizeof(kAbiModes[0]); ++i) {
+    j += i ? ",\"" : "\"";
+    j += kAbiModes[i];
+    j += "\"";
+  }
+  j += "]}";
+  return j;
+}
+
 }  // namespace
 
 extern "C" {
 
 int au_result_size() { return kResSize; }
 
-void* au_tracker_create() { return new (std::nothrow) Handle(); }
+// The ABI (result and pose layouts, option keys, modes, return codes, frame size limit) as a JSON
+// string owned by the core: read it once, at start-up (web/src/core.js, models/au/tracker.py).
+const char* au_abi_json() {
+  static const std::string json = buildAbiJson();
+  return json.c_str();
+}
+
+void* au_tracker_create() {
+  void* h = new (std::nothrow) Handle();
+  if (!h) fail(nullptr, kErrArgs, "out of memory creating a tracker");
+  return h;
+}
 void au_tracker_destroy(void* p) { delete static_cast<Handle*>(p); }
 
-const char* au_tracker_error(void* p) { return p ? static_cast<Handle*>(p)->error.c_str() : "null tracker"; }
+// Why the last call on this tracker failed; with NULL, why the last call without a tracker failed.
+const char* au_tracker_error(void* p) { return p ? static_cast<Handle*>(p)->error.c_str() : gLastError.c_str(); }
 
 // Loading copies nothing the caller must keep: `bytes` may be freed afterwards.
 int au_tracker_load_sdm(void* p, const uint8_t* bytes, int size) {
@@ -100,35 +243,34 @@ int au_tracker_load_detector(void* p, const uint8_t* bytes, int size) {
 // tracker and reused: JS writes pixels straight into WASM memory, nothing is allocated per frame.
 uint8_t* au_tracker_frame_buffer(void* p, int w, int hgt, int channels) {
   auto* h = static_cast<Handle*>(p);
-  if (!h || !validSize(w, hgt) || (channels != 1 && channels != 4)) return nullptr;
+  if (!h) return failNull<uint8_t>(h, "au_tracker_frame_buffer: null tracker");
+  std::string problem = frameProblem(w, hgt, channels, -1);
+  if (!problem.empty()) return failNull<uint8_t>(h, std::move(problem));
   const size_t need = size_t(w) * size_t(hgt) * size_t(channels);
   if (h->frame.size() < need) h->frame.resize(need);
   return h->frame.data();
 }
 
-const float* au_tracker_result(void* p) { return p ? static_cast<Handle*>(p)->result : nullptr; }
+const float* au_tracker_result(void* p) {
+  if (!p) return failNull<const float>(nullptr, "au_tracker_result: null tracker");
+  return static_cast<Handle*>(p)->result;
+}
 
 int au_tracker_process(void* p, int w, int hgt, int channels) {
   auto* h = static_cast<Handle*>(p);
-  if (!h) return kErrArgs;
-  if (!h->tracker.ready()) {
-    h->error = "tracker models are not loaded";
-    return kErrNotReady;
-  }
+  if (!h) return fail(h, kErrArgs, "au_tracker_process: null tracker");
+  if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
   GrayView view;
-  if (!frameView(*h, w, hgt, channels, view)) {
-    h->error = "frame size does not match the frame buffer (or is 0 or over 8192 px)";
-    return kErrSize;
-  }
+  if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
   writeResult(*h, h->tracker.process(view));
-  return h->result[kResFace] > 0 ? 1 : 0;
+  return h->result[at(Result::face)] > 0 ? 1 : 0;
 }
 
 // Fits from a caller-supplied box; prior 0 = landmark bounding box, 1 = detector box.
 int au_tracker_fit_box(void* p, int w, int hgt, int channels, float bx, float by, float bw, float bh, int prior) {
   auto* h = static_cast<Handle*>(p);
-  if (!h) return kErrArgs;
-  if (!h->tracker.ready()) return kErrNotReady;
+  if (!h) return fail(h, kErrArgs, "au_tracker_fit_box: null tracker");
+  if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
   GrayView view;
   if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
   // A face box must be finite, at least 4 px, at most 4x the frame, and centred near the frame:
@@ -136,68 +278,94 @@ int au_tracker_fit_box(void* p, int w, int hgt, int channels, float bx, float by
   const float side = float(w > hgt ? w : hgt), cx = bx + bw / 2, cy = by + bh / 2;
   if (!std::isfinite(bx) || !std::isfinite(by) || !std::isfinite(bw) || !std::isfinite(bh) || bw < 4 || bh < 4 ||
       bw > 4 * side || bh > 4 * side || cx < -float(w) || cx > 2.0f * w || cy < -float(hgt) || cy > 2.0f * hgt) {
-    h->error = "box must be finite, 4 px to 4x the frame in size, and centred near the frame";
-    return kErrArgs;
+    return fail(h, kErrArgs, "box must be finite, 4 px to 4x the frame in size, and centred near the frame");
   }
   writeResult(*h, h->tracker.fitBox(view, Box{bx, by, bw, bh}, prior != 0));
-  return h->result[kResFace] > 0 ? 1 : 0;
+  return h->result[at(Result::face)] > 0 ? 1 : 0;
 }
 
 void au_tracker_reset(void* p) {
   if (p) static_cast<Handle*>(p)->tracker.reset();
 }
 
-// Options: 0 acquire threshold, 1 keep threshold, 2 min eye distance px, 3 detector max input side,
-// 4 detector min neighbours, 5 detector scale factor. Returns 0, or -1 for an unknown key/bad value.
+// Options, keys in abi.hpp AU_OPTIONS: acquire threshold, keep threshold, min eye distance px,
+// detector max input side, detector min neighbours, detector scale factor. Returns 0, or -1 for an
+// unknown key or a bad value.
 int au_tracker_set_option(void* p, int key, float value) {
   auto* h = static_cast<Handle*>(p);
-  if (!h || !std::isfinite(value)) return kErrArgs;
+  if (!h) return fail(h, kErrArgs, "au_tracker_set_option: null tracker");
+  if (key < 0 || key >= int(Option::count)) return fail(h, kErrArgs, cat({"unknown tracker option key ", str(key)}));
+  if (!std::isfinite(value)) return fail(h, kErrArgs, "tracker option values must be finite numbers");
   TrackerOptions& o = h->tracker.options();
-  switch (key) {
-    case 0: o.acquireThreshold = value; break;
-    case 1: o.keepThreshold = value; break;
-    case 2: o.minEyeDistance = value; break;
-    case 3: o.detect.maxInputSide = value; break;
-    case 4: if (value < 0 || value > 50) return kErrArgs; o.detect.minNeighbors = int(value); break;
-    case 5: if (value <= 1.0f || value > 2.0f) return kErrArgs; o.detect.scaleFactor = value; break;
-    default: return kErrArgs;
+  switch (Option(key)) {
+    case Option::acquireThreshold: o.acquireThreshold = value; break;
+    case Option::keepThreshold: o.keepThreshold = value; break;
+    case Option::minEyeDistance: o.minEyeDistance = value; break;
+    case Option::detectorMaxInputSide: o.detect.maxInputSide = value; break;
+    case Option::detectorMinNeighbors:
+      if (value < 0 || value > 50) return fail(h, kErrArgs, "detectorMinNeighbors must be 0 to 50");
+      o.detect.minNeighbors = int(value);
+      break;
+    case Option::detectorScaleFactor:
+      if (value <= 1.0f || value > 2.0f) return fail(h, kErrArgs, "detectorScaleFactor must be over 1 and at most 2");
+      o.detect.scaleFactor = value;
+      break;
+    case Option::count: break;
   }
   return kOk;
 }
 
-// Intrinsics in pixels; fx <= 0 goes back to the default from the image size.
-void au_tracker_set_intrinsics(void* p, float fx, float fy, float cx, float cy) {
+// Intrinsics in pixels (until set, the default from each frame's size). Returns 0, or -1 (and
+// changes nothing) unless fx, fy > 0 and cx, cy are finite.
+int au_tracker_set_intrinsics(void* p, float fx, float fy, float cx, float cy) {
   auto* h = static_cast<Handle*>(p);
-  if (!h || !(fx > 0) || !(fy > 0) || !std::isfinite(cx) || !std::isfinite(cy)) return;
+  if (!h) return fail(h, kErrArgs, "au_tracker_set_intrinsics: null tracker");
+  if (!(fx > 0) || !(fy > 0) || !std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(cx) || !std::isfinite(cy)) {
+    return fail(h, kErrArgs, "intrinsics need finite fx > 0, fy > 0, cx and cy (pixels)");
+  }
   h->tracker.setIntrinsics(CameraIntrinsics{fx, fy, cx, cy});
+  return kOk;
 }
 
-// Stand-alone EPnP against the mean face: points = 68 x 2 pixels; out = quaternion(4), yaw/pitch/
-// roll(3), translation(3), reprojection rms(1). Returns 0 or an error code.
+// Stand-alone EPnP against the mean face: points = 68 x 2 pixels; out = the pose of abi.hpp
+// AU_POSE_FIELDS. Returns 0 or an error code (the reason in au_tracker_error(NULL)).
 int au_solve_pose(const float* points, int w, int hgt, float* out) {
-  if (!points || !out || !validSize(w, hgt)) return kErrArgs;
+  if (!points || !out) return fail(nullptr, kErrArgs, "au_solve_pose: null points or out");
+  if (!validSize(w, hgt)) {
+    return fail(nullptr, kErrArgs, cat({"au_solve_pose: image size ", str(w), "x", str(hgt), " is not between 1x1 and ",
+                                        str(kMaxSide), "x", str(kMaxSide)}));
+  }
   double obj[kNumLandmarks * 3], img[kNumLandmarks * 2];
   for (int i = 0; i < kNumLandmarks * 3; ++i) obj[i] = kMeanFace3d[i];
   for (int i = 0; i < kNumLandmarks * 2; ++i) img[i] = points[i];
   PoseCV cv{};
-  if (!solveEpnp(obj, img, kNumLandmarks, intrinsicsFromImageSize(w, hgt), cv)) return kErrArgs;
+  if (!solveEpnp(obj, img, kNumLandmarks, intrinsicsFromImageSize(w, hgt), cv)) {
+    return fail(nullptr, kErrArgs, "au_solve_pose: no pose (non-finite or degenerate landmarks)");
+  }
   const HeadPose hp = toThreeConvention(cv);
-  std::memcpy(out, hp.quaternion, 4 * sizeof(float));
-  std::memcpy(out + 4, hp.yawPitchRoll, 3 * sizeof(float));
-  std::memcpy(out + 7, hp.translation, 3 * sizeof(float));
-  out[10] = hp.reprojRms;
+  std::memcpy(out + at(Pose::quaternion), hp.quaternion, sizeof(hp.quaternion));
+  std::memcpy(out + at(Pose::yawPitchRoll), hp.yawPitchRoll, sizeof(hp.yawPitchRoll));
+  std::memcpy(out + at(Pose::translation), hp.translation, sizeof(hp.translation));
+  out[at(Pose::reprojectionError)] = hp.reprojRms;
   return kOk;
 }
 
 // Aligned RGB face crop (size x size x 3) of the current frame buffer from the last result's
-// landmarks (the AU regressor's input). Returns a pointer into the tracker, or null.
+// landmarks (the AU regressor's input). Returns a pointer into the tracker, or null (the reason
+// in au_tracker_error).
 uint8_t* au_tracker_crop(void* p, int w, int hgt, int channels, int size) {
   auto* h = static_cast<Handle*>(p);
-  if (!h || !h->tracker.result().face || !validSize(w, hgt) || size < kCropMinSize || size > kCropMaxSize) return nullptr;
-  if (h->frame.size() < size_t(w) * size_t(hgt) * size_t(channels)) return nullptr;
+  if (!h) return failNull<uint8_t>(h, "au_tracker_crop: null tracker");
+  if (!h->tracker.result().face) return failNull<uint8_t>(h, "no face in the last frame to crop");
+  if (size < kCropMinSize || size > kCropMaxSize) {
+    return failNull<uint8_t>(h, cat({"crop size ", str(size), " is not ", str(kCropMinSize), " to ", str(kCropMaxSize)}));
+  }
+  std::string problem = frameProblem(w, hgt, channels, int(h->frame.size()));
+  if (!problem.empty()) return failNull<uint8_t>(h, std::move(problem));
   h->crop.resize(size_t(size) * size * 3);
   const Shape68& lm = h->tracker.result().landmarks;
-  return cropFace(h->frame.data(), w, hgt, channels, lm, size, h->crop.data()) ? h->crop.data() : nullptr;
+  if (!cropFace(h->frame.data(), w, hgt, channels, lm, size, h->crop.data())) return failNull<uint8_t>(h, "the face crop failed: non-finite landmarks");
+  return h->crop.data();
 }
 
 const float* au_mean_face3d() { return kMeanFace3d; }

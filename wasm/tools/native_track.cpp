@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iterator>
 #include <vector>
+#include "abi.hpp"
 
 extern "C" {
 void* au_tracker_create();
@@ -45,9 +46,12 @@ int main(int argc, char** argv) {
     const auto t0 = std::chrono::steady_clock::now();
     au_tracker_process(t, w, h, 4);
     totalMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    using aumotion::abi::Result;
     const float* r = au_tracker_result(t);
-    std::printf("{\"face\":%d,\"confidence\":%.9g,\"landmarks\":[", int(r[0]), r[2]);
-    for (int i = 0; i < 136; ++i) std::printf(i ? ",%.9g" : "%.9g", r[7 + i]);
+    const float* lm = r + aumotion::abi::offset(Result::landmarks);
+    std::printf("{\"face\":%d,\"confidence\":%.9g,\"landmarks\":[", int(r[aumotion::abi::offset(Result::face)]),
+                r[aumotion::abi::offset(Result::confidence)]);
+    for (int i = 0; i < aumotion::abi::length(Result::landmarks); ++i) std::printf(i ? ",%.9g" : "%.9g", lm[i]);
     std::printf("]}\n");
   }
   if (count) std::fprintf(stderr, "native process: %.3f ms/frame over %d frames\n", totalMs / count, count);

@@ -1,8 +1,9 @@
 // Bakes a track (per-frame AUs + head pose) into the avatar as a glTF animation: the avatar .glb
 // with one Animation: a `weights` channel on every mesh node with AU morph targets (all its targets
 // per key, unbound ones 0), and a `rotation` channel on the head node, one key per video frame
-// (LINEAR). The head node and pivot are the rig's (avatarRig.js); where the rig turns the head about
-// an estimated neck instead of the node's origin, a `translation` channel comes with the rotation.
+// (LINEAR). What is animated is the avatar binding's choice (avatarBinding.js), the same as the
+// rig's: the AU morph targets, the head node and its pivot; where the head turns about an estimated
+// neck instead of the node's origin, a `translation` channel comes with the rotation.
 // Face gaps follow faceGaps.js (hold, then ease to neutral). Browser and Node alike (gltf-transform
 // WebIO, bytes in, bytes out). The file is plain core glTF by default (Blender and assimp read no
 // meshopt), meshopt-compressed on request (`compress: 'meshopt'`): gltfPackaging.js.
@@ -12,16 +13,12 @@ import { Logger, MathUtils, WebIO, getBounds } from '@gltf-transform/core';
 import { ALL_EXTENSIONS } from '@gltf-transform/extensions';
 import { MeshoptDecoder } from 'meshoptimizer/decoder';
 import { MeshoptEncoder } from 'meshoptimizer/encoder';
-import { loadBytes } from './assets.js';
-import { AvatarError } from './avatarError.js';
-import { headNodeRank, resolveMorphTargets } from './avatarMorphNames.js';
+import { AumotionError } from './aumotionError.js';
+import { DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES, bindAvatar, readAvatarSource, sniffGltf, unreadableGltf } from './avatarBinding.js';
 import { fillFaceGaps } from './faceGaps.js';
 import { checkCompression, packGltf } from './gltfPackaging.js';
 
-export { AvatarError };
-/** Largest avatar accepted, as the rig's DEFAULT_MAX_AVATAR_BYTES (avatarRig.js, not imported: no three.js here). */
-export const MAX_AVATAR_BYTES = 64 * 1024 * 1024;
-export const DEFAULT_AVATAR_URL = new URL('../../public/avatars/aumotion-head.glb', import.meta.url);
+export { DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES };
 
 let ioPromise = null;
 function getIO() {
@@ -32,52 +29,38 @@ function getIO() {
   return ioPromise;
 }
 
-function isGlb(bytes) {
-  return bytes.length >= 12 && bytes[0] === 0x67 && bytes[1] === 0x6c && bytes[2] === 0x54 && bytes[3] === 0x46; // "glTF"
-}
-
-function parseGltfJson(bytes) {
-  const head = new TextDecoder().decode(bytes.subarray(0, 64)).trimStart();
-  if (!head.startsWith('{')) return null;
-  try {
-    const json = JSON.parse(new TextDecoder().decode(bytes));
-    return json && typeof json.asset === 'object' ? json : null;
-  } catch {
-    return null;
-  }
-}
-
-const MB = (n) => `${(n / 1024 / 1024).toFixed(n < 1024 * 1024 ? 2 : 1)} MB`;
-
 /**
- * Reads avatar bytes (a .glb, or a .gltf with embedded buffers) into a gltf-transform Document.
- * Throws AvatarError TOO_LARGE (over `maxBytes`), NOT_GLTF, PARSE (including a truncated .glb).
+ * Reads an avatar (a .glb, or a .gltf with embedded buffers) into a gltf-transform Document.
+ * @param {import('./avatarBinding.js').AvatarSource} source a URL, the file's bytes, or a Blob/File
+ * @param {{ maxBytes?: number }} [options] the size limit (default MAX_AVATAR_BYTES)
+ * @returns {Promise<import('@gltf-transform/core').Document>}
+ * @throws {AumotionError} FETCH, TOO_LARGE, NOT_GLTF, PARSE (including a truncated .glb)
  */
-export async function readAvatar(bytes, { maxBytes = MAX_AVATAR_BYTES } = {}) {
-  if (bytes.length > maxBytes) throw new AvatarError(`the avatar is ${MB(bytes.length)}; avatars are limited to ${MB(maxBytes)}`, 'TOO_LARGE');
-  const json = isGlb(bytes) ? null : parseGltfJson(bytes);
-  if (!isGlb(bytes) && !json) throw new AvatarError('the avatar is not a glTF file (.glb or .gltf)', 'NOT_GLTF');
-  if (!json) {
-    const declared = new DataView(bytes.buffer, bytes.byteOffset, bytes.length).getUint32(8, true);
-    if (declared > bytes.length) throw new AvatarError(`the avatar is a truncated GLB file: its header says ${declared} bytes, but the file has only ${bytes.length}`, 'PARSE');
-  }
+export async function readAvatar(source, { maxBytes } = {}) {
+  return (await loadDocument(source, maxBytes)).doc;
+}
+
+async function loadDocument(source, maxBytes) {
+  const { bytes, label } = await readAvatarSource(source, { maxBytes });
+  const { format, json } = sniffGltf(bytes, label);
   const io = await getIO();
   try {
-    return json ? await io.readJSON({ json, resources: {} }) : await io.readBinary(bytes);
+    return { doc: json ? await io.readJSON({ json, resources: {} }) : await io.readBinary(bytes), label };
   } catch (err) {
-    throw new AvatarError(`the avatar cannot be read as glTF: ${err.message}`, 'PARSE');
+    throw unreadableGltf(label, format, err);
   }
 }
 
+/** The default scene and its nodes, depth first. */
 function sceneNodes(doc) {
   const root = doc.getRoot();
   const scene = root.getDefaultScene() ?? root.listScenes()[0];
   const nodes = [];
-  const visit = (node, depth) => {
-    nodes.push({ node, depth });
-    node.listChildren().forEach((c) => visit(c, depth + 1));
+  const visit = (node) => {
+    nodes.push(node);
+    node.listChildren().forEach(visit);
   };
-  scene?.listChildren().forEach((n) => visit(n, 0));
+  scene?.listChildren().forEach(visit);
   return { scene, nodes };
 }
 
@@ -89,67 +72,66 @@ function targetNames(mesh) {
   return Array.isArray(names) ? names.map(String) : [];
 }
 
-/**
- * What the exporter will animate in an avatar Document: the mesh nodes with AU morph targets (and
- * per AU the target indices), and the node(s) carrying the head rotation. Throws AvatarError
- * NO_MESH / NO_MORPH_TARGETS.
- */
-export function bindAvatar(doc) {
+// The Document as the binding reads it (an AvatarDescription of avatarBinding.js), with the
+// gltf-transform nodes by node index and, by morph-set index, the mesh nodes with their target count.
+function describeDocument(doc) {
   const { scene, nodes } = sceneNodes(doc);
-  const meshNodes = nodes.filter(({ node }) => node.getMesh());
-  if (!meshNodes.length) throw new AvatarError('the avatar has no mesh', 'NO_MESH');
-  const meshes = [];
-  for (const { node } of meshNodes) {
-    const count = Math.max(0, ...node.getMesh().listPrimitives().map((p) => p.listTargets().length));
-    if (!count) continue;
-    const bound = resolveMorphTargets(targetNames(node.getMesh()).slice(0, count));
-    if (bound.some((ids) => ids.length)) meshes.push({ node, targetCount: count, bound });
-  }
-  if (!meshes.length) throw new AvatarError('the avatar has none of the 24 ARKit-style morph targets aumotion drives (eyeBlinkLeft, jawOpen, ...)', 'NO_MORPH_TARGETS');
-  return { meshes, ...bindHead(doc, scene, nodes) };
-}
-
-const hasMesh = (node) => !!node.getMesh() || node.listChildren().some(hasMesh);
-/** A node's name as three's GLTFLoader gives it (PropertyBinding.sanitizeNodeName), which the rig ranks. */
-const threeName = (name) => String(name ?? '').replace(/\s/g, '_').replace(/[[\].:/]/g, '');
-
-/**
- * The node(s) the head rotation drives and the pivot (root frame), as the rig chooses them
- * (avatarRig.js): skinned avatars, the best-ranked shallowest joint (pivot: its origin); others,
- * the best-ranked shallowest node holding a mesh, else the scene's root nodes; the pivot is the
- * node's origin unless it lies outside the head's box (grown by a quarter), then an estimated neck.
- */
-function bindHead(doc, scene, nodes) {
   const joints = new Set(doc.getRoot().listSkins().flatMap((s) => s.listJoints()));
-  const skinned = nodes.some(({ node }) => node.getSkin());
-  let best = null;
-  for (const n of nodes) {
-    const eligible = skinned ? joints.has(n.node) : hasMesh(n.node);
-    const rank = eligible ? headNodeRank(threeName(n.node.getName())) : 0;
-    if (rank > (best?.rank ?? 0) || (rank > 0 && rank === best.rank && n.depth < best.depth)) best = { ...n, rank };
+  const meshNodes = [], morphSets = [];
+  for (const node of nodes) {
+    const mesh = node.getMesh();
+    const targetCount = Math.max(0, ...(mesh?.listPrimitives().map((p) => p.listTargets().length) ?? []));
+    if (!targetCount) continue;
+    meshNodes.push({ node, targetCount });
+    morphSets.push({ names: targetNames(mesh).slice(0, targetCount), moves: (target) => targetMoves(mesh, target) });
   }
-  const heads = best ? [best.node] : scene.listChildren();
-  const origin = best ? best.node.getWorldTranslation() : [0, 0, 0];
-  if (skinned && best) return { heads, pivot: origin, pivotIsOrigin: true };
-  let box = best ? getBounds(best.node) : getBounds(scene);
-  if (!(box.min[0] <= box.max[0])) box = getBounds(scene);
-  const size = [0, 1, 2].map((i) => box.max[i] - box.min[i]);
-  const inside = [0, 1, 2].every((i) => origin[i] >= box.min[i] - size[i] / 4 && origin[i] <= box.max[i] + size[i] / 4);
-  const pivot = inside ? origin : [(box.min[0] + box.max[0]) / 2, box.min[1] + size[1] / 4, (box.min[2] + box.max[2]) / 2];
-  return { heads, pivot, pivotIsOrigin: inside };
+  const index = new Map(nodes.map((node, i) => [node, i]));
+  const description = {
+    nodes: nodes.map((node) => ({
+      name: node.getName(), parent: index.get(node.getParentNode()) ?? -1, mesh: !!node.getMesh(), skinned: !!node.getSkin(), joint: joints.has(node),
+    })),
+    morphSets,
+  };
+  return { scene, nodes, meshNodes, description };
+}
+
+// Whether morph target `target` moves any vertex in some primitive (empty targets are not driven).
+function targetMoves(mesh, target) {
+  return mesh.listPrimitives().some((p) => p.listTargets()[target]?.getAttribute('POSITION')?.getArray()?.some((v) => v !== 0));
 }
 
 /**
- * Summary of an avatar (for messages and checks): bound meshes and the head node names.
- * @param {Uint8Array|ArrayBuffer|URL|string} [avatar] default: the package's avatar
+ * What the exporter will animate in an avatar Document: the mesh nodes with AU morph targets (each
+ * with its bound targets), and the node(s) carrying the head rotation and the pivot (root frame).
+ * @throws {AumotionError} NO_MESH, NO_MORPH_TARGETS
+ */
+function bindDocument(doc, label) {
+  const { scene, nodes, meshNodes, description } = describeDocument(doc);
+  const measure = (i) => {
+    const node = i < 0 ? null : nodes[i];
+    return { origin: node ? node.getWorldTranslation() : [0, 0, 0], box: getBounds(node ?? scene) };
+  };
+  const binding = bindAvatar(description, { label, measure });
+  const meshes = meshNodes.map((m, set) => ({ ...m, morphs: binding.morphs.filter((b) => b.set === set) })).filter((m) => m.morphs.length);
+  const heads = binding.head < 0 ? scene.listChildren() : [nodes[binding.head]];
+  return { meshes, heads, pivot: binding.pivot, pivotIsOrigin: binding.pivotIsOrigin, supported: binding.supported, missing: binding.missing };
+}
+
+/**
+ * Summary of an avatar (for messages and checks): bound meshes, the head node names and pivot, and
+ * the AUs it can and cannot show. Throws as exportAnimationGlb does for a bad avatar.
+ * @param {import('./avatarBinding.js').AvatarSource} [avatar] default: the package's avatar
  * @param {{ maxBytes?: number }} [options] the size limit (default MAX_AVATAR_BYTES)
  */
 export async function inspectAvatar(avatar, { maxBytes } = {}) {
-  const { meshes, heads, pivot } = bindAvatar(await readAvatar(await loadBytes(avatar ?? DEFAULT_AVATAR_URL, 'avatar'), { maxBytes }));
+  const { doc, label } = await loadDocument(avatar ?? DEFAULT_AVATAR_URL, maxBytes);
+  const { meshes, heads, pivot, supported, missing } = bindDocument(doc, label);
   return {
-    meshes: meshes.map((m) => ({ name: m.node.getName(), targets: m.targetCount, boundAUs: m.bound.filter((b) => b.length).length })),
+    meshes: meshes.map((m) => ({ name: m.node.getName(), targets: m.targetCount, boundAUs: new Set(m.morphs.map((b) => b.au)).size })),
     head: heads.map((n) => n.getName()),
     pivot,
+    supported,
+    missing,
   };
 }
 
@@ -201,9 +183,7 @@ function weightKeys(mesh, aus) {
   const T = mesh.targetCount;
   const out = new Float32Array(aus.length * T);
   aus.forEach((frame, i) => {
-    mesh.bound.forEach((ids, k) => {
-      for (const id of ids) out[i * T + id] = Math.max(out[i * T + id], Math.min(1, frame[k]));
-    });
+    for (const { target, au } of mesh.morphs) out[i * T + target] = Math.max(out[i * T + target], Math.min(1, frame[au]));
   });
   return out;
 }
@@ -228,8 +208,8 @@ function addChannel(doc, anim, input, node, path, values, type) {
 }
 
 /**
- * @param {{ avatar?: Uint8Array|ArrayBuffer|URL|string, frames: object[], fps?: number, name?: string, mirror?: boolean, maxBytes?: number, compress?: 'none'|'meshopt' }} opts
- *   `avatar`: .glb bytes or a URL (default: public/avatars/aumotion-head.glb); `frames`: the
+ * @param {{ avatar?: import('./avatarBinding.js').AvatarSource, frames: object[], fps?: number, name?: string, mirror?: boolean, maxBytes?: number, compress?: 'none'|'meshopt' }} opts
+ *   `avatar`: .glb bytes, a Blob or a URL (default: public/avatars/aumotion-head.glb); `frames`: the
  *   `aumotion track` frames (an array or any iterable); `fps`: used for key times when frame times are missing or not increasing;
  *   `mirror`: the avatar as the subject's reflection; `maxBytes`: the avatar size limit (default MAX_AVATAR_BYTES);
  *   `compress`: 'none' (default: core glTF, no required extension; every glTF tool opens it) or 'meshopt'.
@@ -238,14 +218,14 @@ function addChannel(doc, anim, input, node, path, values, type) {
 export async function exportAnimationGlb({ avatar, frames, fps = 0, name = 'aumotion', mirror = false, maxBytes, compress = 'none' }) {
   checkCompression(compress);
   if (frames && !Array.isArray(frames) && typeof frames[Symbol.iterator] === 'function') frames = Array.from(frames); // e.g. TrackRecording.frames()
-  if (!Array.isArray(frames) || !frames.length) throw Object.assign(new Error('no frames to export'), { code: 'NO_FRAMES' });
-  const doc = await readAvatar(await loadBytes(avatar ?? DEFAULT_AVATAR_URL, 'avatar'), { maxBytes });
-  const { meshes, heads, pivot, pivotIsOrigin } = bindAvatar(doc);
+  if (!Array.isArray(frames) || !frames.length) throw new AumotionError('NO_FRAMES', 'no frames to export');
+  const { doc, label } = await loadDocument(avatar ?? DEFAULT_AVATAR_URL, maxBytes);
+  const { meshes, heads, pivot, pivotIsOrigin } = bindDocument(doc, label);
   const { times, aus, quaternions } = fillFaceGaps(frames, { fps, mirror });
   removeAnimations(doc);
   if (!doc.getRoot().listBuffers().length) doc.createBuffer();
   const anim = doc.createAnimation(name);
-  const input = doc.createAccessor(`${name}_time`).setType('SCALAR').setArray(Float32Array.from(times)).setBuffer(doc.getRoot().listBuffers()[0]);
+  const input = doc.createAccessor(`${name}_time`).setType('SCALAR').setArray(Float32Array.from(times, (ms) => ms / 1000)).setBuffer(doc.getRoot().listBuffers()[0]);
   for (const mesh of meshes) addChannel(doc, anim, input, mesh.node, 'weights', weightKeys(mesh, aus), 'SCALAR');
   for (const node of heads) {
     const keys = poseKeys(node, quaternions, pivot);

@@ -1,6 +1,7 @@
 // Loads the package's binary assets (WASM, models) the same way in the browser and in Node:
 // URLs are resolved relative to this module, so bundlers (vite, webpack) and plain static
 // folders find them; in Node a file: URL is read from disk.
+import { AumotionError } from './aumotionError.js';
 
 export const ASSET_URLS = {
   coreWasm: new URL('../../wasm/dist/aumotion_core.wasm', import.meta.url),
@@ -20,10 +21,19 @@ export async function loadBytes(source, what = 'asset') {
     try {
       return new Uint8Array(await readFile(fileURLToPath(url)));
     } catch (err) {
-      throw new Error(`aumotion: cannot read the ${what} at ${fileURLToPath(url)}: ${err.code ?? err.message}`);
+      throw new AumotionError('FETCH', `cannot read the ${what} at ${fileURLToPath(url)}: ${err.code ?? err.message}`, { cause: err });
     }
   }
-  const response = await fetch(url);
-  if (!response.ok) throw new Error(`aumotion: cannot download the ${what} from ${url}: HTTP ${response.status}`);
-  return new Uint8Array(await response.arrayBuffer());
+  let response;
+  try {
+    response = await fetch(url);
+  } catch (err) { // offline, DNS, CORS: fetch rejects with a bare TypeError
+    throw new AumotionError('FETCH', `cannot download the ${what} from ${url}: ${err?.message ?? err}`, { cause: err });
+  }
+  if (!response.ok) throw new AumotionError('FETCH', `cannot download the ${what} from ${url}: HTTP ${response.status}`);
+  try {
+    return new Uint8Array(await response.arrayBuffer());
+  } catch (err) { // the connection dropped mid-body
+    throw new AumotionError('FETCH', `cannot download the ${what} from ${url}: ${err?.message ?? err}`, { cause: err });
+  }
 }

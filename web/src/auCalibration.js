@@ -5,6 +5,7 @@
 // becomes the baseline, and each AU is rescaled so the baseline maps to 0 and 1 stays 1:
 //   out = clamp(gain * (a - b) / (1 - b), 0, 1)
 import { AU_COUNT, AU_NAMES } from './auNames.js';
+import { AumotionError } from './aumotionError.js';
 
 export const CALIBRATION_VERSION = 1;
 
@@ -13,7 +14,7 @@ export class AuCalibration {
   constructor({ baseline, gain } = {}) {
     this.baseline = Float32Array.from(baseline ?? new Array(AU_COUNT).fill(0));
     this.gain = Float32Array.from(gain ?? new Array(AU_COUNT).fill(1));
-    if (this.baseline.length !== AU_COUNT || this.gain.length !== AU_COUNT) throw new RangeError(`aumotion: a calibration has ${AU_COUNT} baselines and gains`);
+    if (this.baseline.length !== AU_COUNT || this.gain.length !== AU_COUNT) throw new AumotionError('BAD_ARGUMENT', `a calibration has ${AU_COUNT} baselines and gains`);
     this.out = new Float32Array(AU_COUNT);
     this._samples = null;
   }
@@ -43,8 +44,8 @@ export class AuCalibration {
   /** @param {string} auId one of AU_NAMES @param {number} gain 0..10 */
   setGain(auId, gain) {
     const k = AU_NAMES.indexOf(auId);
-    if (k < 0) throw new RangeError(`aumotion: unknown AU "${auId}"`);
-    if (!(gain >= 0 && gain <= 10)) throw new RangeError('aumotion: an AU gain must be between 0 and 10');
+    if (k < 0) throw new AumotionError('BAD_ARGUMENT', `unknown AU "${auId}"`);
+    if (!(gain >= 0 && gain <= 10)) throw new AumotionError('BAD_ARGUMENT', 'an AU gain must be between 0 and 10');
     this.gain[k] = gain;
   }
 

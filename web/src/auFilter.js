@@ -14,12 +14,12 @@ export class AuSmoother {
     this._lastTime = null;
   }
 
-  /** Filters `aus` observed at `timeSec`; returns this.aus (reused). */
-  filter(aus, timeSec) {
+  /** Filters `aus` observed at `timeMs` (ms, like every time in the API); returns this.aus (reused). */
+  filter(aus, timeMs) {
     // The filter needs strictly increasing timestamps; a repeated or backwards time restarts it.
-    if (this._lastTime !== null && !(timeSec > this._lastTime)) this.reset();
-    this._lastTime = timeSec;
-    const smooth = this._filter.filter(aus, timeSec);
+    if (this._lastTime !== null && !(timeMs > this._lastTime)) this.reset();
+    this._lastTime = timeMs;
+    const smooth = this._filter.filter(aus, timeMs / 1000); // the 1€ filter's cutoffs are in Hz
     for (let k = 0; k < AU_COUNT; k++) this.aus[k] = Math.min(1, Math.max(0, smooth[k]));
     return this.aus;
   }

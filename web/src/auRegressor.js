@@ -6,6 +6,7 @@
 import * as ort from 'onnxruntime-web/wasm';
 import { AU_COUNT } from './auNames.js';
 import { loadBytes } from './assets.js';
+import { AumotionError } from './aumotionError.js';
 
 // The int8 model is the default: about 1.6x faster in onnxruntime-web and 3.7x smaller, for a
 // validation loss within 0.001 of the float model (models/MODEL_CARD_au24.md).
@@ -49,7 +50,7 @@ export class AuRegressor {
   /** `crop`: size*size*3 RGB bytes from tracker.crop(). Returns this.aus. */
   async run(crop) {
     const n = this.size * this.size;
-    if (!crop || crop.length !== n * 3) throw new RangeError(`aumotion: the AU crop must be ${this.size}x${this.size} RGB (${n * 3} bytes), got ${crop?.length}`);
+    if (!crop || crop.length !== n * 3) throw new AumotionError('BAD_ARGUMENT', `the AU crop must be ${this.size}x${this.size} RGB (${n * 3} bytes), got ${crop?.length}`);
     // HWC uint8 -> CHW float in [0, 1] (the training normalisation).
     const x = this._input;
     for (let i = 0, j = 0; i < n; i++, j += 3) {
@@ -88,7 +89,7 @@ export async function createAuRegressor({ model, threads, wasmPaths } = {}) {
   try {
     session = await ort.InferenceSession.create(bytes, { executionProviders: ['wasm'], graphOptimizationLevel: 'all' });
   } catch (err) {
-    throw new Error(`aumotion: the AU model cannot be loaded (${String(err.message ?? err).split('\n')[0]})`);
+    throw new AumotionError('MODEL', `the AU model cannot be loaded (${String(err.message ?? err).split('\n')[0]})`);
   }
   const dims = session.inputMetadata?.[0]?.shape;
   const size = Array.isArray(dims) && typeof dims[2] === 'number' ? dims[2] : AU_INPUT_SIZE;

@@ -6,21 +6,25 @@
 // Attributes: `src` (glTF/GLB avatar URL; default: the package's avatar), `camera` (start the
 // webcam when connected), `mirror` (the avatar acts as your reflection), `smoothing` ("off", or
 // "minCutoff,beta" of the AU 1€ filter), `worker="off"` (run the pipeline on the page's thread).
-// Events (bubbling, composed): `frame` (detail: one `aumotion track` frame, see README, plus `ms`
-// per stage and `source`: 'camera' or 'video'; one per processed frame, live or of a video), `error` (detail: { code, message }), `avatarload` (detail: { supported, missing }),
-// `progress` (detail: { done, total, fps } while a video is processed).
+// Events (bubbling, composed): `frame` (detail: an AumotionFrame, aumotionFrame.js, with the calibrated
+// AUs, plus `source`: 'camera' or 'video'; one per processed frame, live or of a video), `error` (detail:
+// { code, message }, code from ERROR_CODES, aumotionError.js), `avatarload` (detail: { supported, missing }),
+// `progress` (detail: { done, total, fps } while a video is processed), `recordingstop` (detail:
+// { frames, seconds } when a live take ends: startRecording() / stopRecording()).
 // Styling: the element is a block (default 360 x 360 px); `::part(canvas)` and `::part(message)`.
-import { AmbientLight, DirectionalLight, HemisphereLight, PerspectiveCamera, Scene, SRGBColorSpace, WebGLRenderer } from 'three';
 import { loadAvatar } from './avatarRig.js';
+import { DEFAULT_AVATAR_URL } from './avatarBinding.js';
 import { createAumotionWorker } from './aumotionWorkerClient.js';
-import { AuCalibration } from './auCalibration.js';
-import { FaceGapFiller, fillFaceGaps } from './faceGaps.js';
-import { trackFrameJSON } from './trackSchema.js';
+import { FaceGapFiller } from './faceGaps.js';
+import { AumotionError, asAumotionError } from './aumotionError.js';
 import { DEFAULT_SMOOTHING } from './auFilter.js';
-import { AU_COUNT } from './auNames.js';
+import { AvatarView } from './avatarView.js';
+import { CameraLoop } from './cameraLoop.js';
+import { loadCalibration, saveCalibration } from './calibrationStore.js';
+import { RecordedTake } from './recordedTake.js';
+import { downloadTake } from './takeDownload.js';
 
-export const DEFAULT_AVATAR_URL = new URL('../../public/avatars/aumotion-head.glb', import.meta.url);
-const CALIBRATION_KEY = 'aumotion.calibration';
+export { DEFAULT_AVATAR_URL };
 
 const TEMPLATE = `<style>
   :host { display: block; position: relative; width: 360px; height: 360px; contain: content; background: var(--aumotion-background, #1d2026); border-radius: var(--aumotion-radius, 8px); overflow: hidden; }
@@ -39,14 +43,13 @@ export function parseSmoothing(value) {
   if (value == null || value === '') return { ...DEFAULT_SMOOTHING };
   if (/^(off|false|none|0)$/i.test(value.trim())) return false;
   const [minCutoff, beta] = value.split(/[,\s]+/).map(Number);
-  if (!(minCutoff > 0)) throw new RangeError(`aumotion-avatar: smoothing "${value}" is not "off" or "minCutoff,beta"`);
+  if (!(minCutoff > 0)) throw new AumotionError('BAD_ATTRIBUTE', `aumotion-avatar: smoothing "${value}" is not "off" or "minCutoff,beta"`);
   return { minCutoff, beta: Number.isFinite(beta) ? beta : DEFAULT_SMOOTHING.beta };
 }
 
 /**
- * The detail of the `frame` event: one `aumotion track` frame (calibrated AUs), plus the tracker's
- * `mode`, per-stage `ms` and the camera frame's size.
- * @typedef {import('./trackSchema.js').TrackFrame & { source: 'camera'|'video', mode: 'none'|'detected'|'tracked', ms: { track: number, au: number }, width: number, height: number }} AumotionFrameDetail
+ * The detail of the `frame` event: the frame (a copy; AUs calibrated on the camera) and its source.
+ * @typedef {import('./aumotionFrame.js').AumotionFrame & { source: 'camera'|'video' }} AumotionFrameDetail
  */
 
 export class AumotionAvatarElement extends HTMLElement {
@@ -63,23 +66,26 @@ export class AumotionAvatarElement extends HTMLElement {
     this.pipeline = null;
     /** Per-AU neutral baseline and gain, remembered in localStorage. */
     this.calibration = loadCalibration();
-    /** The camera's <video> (not in the DOM; a page may show `this.stream` itself). */
-    this.video = Object.assign(document.createElement('video'), { muted: true, playsInline: true });
-    this.stream = null;
+    /** The last processed video or recorded live take: a RecordedTake (the VideoResult's fields, plus `filled`); null until one exists. */
     this.recording = null;
+    /** The live take being recorded: { frames, maxFrames } (frames shown so far); null when not recording. */
+    this.take = null;
+    this._camera = new CameraLoop({
+      process: (video, timeMs) => this.pipeline.process(video, timeMs),
+      idle: () => Boolean(this.pipeline) && !this.pipeline.busy && !this.pipeline.videoRunning,
+      onStart: () => this._cameraStarted(),
+      onFrame: (result, timeMs) => this._showLive(result, timeMs),
+      onError: (err) => this._fail(asAumotionError(err).code, err.message),
+    });
     this._gaps = new FaceGapFiller();
-    this._liveGen = 0;
     this._avatarRequest = 0;
-    this._liveCallback = null;
-    this._cameraStart = null;
     this._filledPose = { quaternion: null, ok: true };
-    this._frameIndex = 0;
   }
 
   connectedCallback() {
     if (this._connected) return;
     this._connected = true;
-    this._setupRenderer();
+    this._setupView();
     this.ready = this._start();
   }
 
@@ -99,12 +105,17 @@ export class AumotionAvatarElement extends HTMLElement {
   get mirror() { return this.hasAttribute('mirror'); }
   set mirror(on) { this.toggleAttribute('mirror', Boolean(on)); }
 
+  /** The camera's <video> (not in the DOM; a page may show `this.stream` itself). */
+  get video() { return this._camera.video; }
+  /** The open camera's MediaStream (null: stopped). */
+  get stream() { return this._camera.stream; }
+
   async _start() {
     const avatar = this.setAvatar(this.getAttribute('src') || DEFAULT_AVATAR_URL).catch(() => null);
     try {
       this.pipeline = await createAumotionWorker({ worker: this.getAttribute('worker') !== 'off', smoothing: this._smoothing() });
     } catch (err) {
-      this._fail('MODELS', `The face models could not be loaded: ${err.message}`);
+      this._fail(asAumotionError(err).code, `The face models could not be loaded: ${err.message}`);
       throw err;
     }
     await avatar;
@@ -125,40 +136,18 @@ export class AumotionAvatarElement extends HTMLElement {
 
   // ---- rendering ----------------------------------------------------------------------------
 
-  _setupRenderer() {
+  _setupView() {
     try {
-      this._renderer = new WebGLRenderer({ canvas: this._canvas, antialias: true, alpha: true, powerPreference: 'low-power' });
+      this._view = new AvatarView(this._canvas, { host: this, onContextLost: () => this._fail('NO_WEBGL', 'The 3D view lost its WebGL context; it comes back when the browser restores it.') });
     } catch {
-      this._renderer = null;
+      this._view = null;
       this._fail('NO_WEBGL', 'This browser cannot show the 3D avatar (WebGL is unavailable or disabled). Tracking still works.');
-      return;
     }
-    this._renderer.outputColorSpace = SRGBColorSpace;
-    this._scene = new Scene();
-    this._scene.add(new HemisphereLight(0xffffff, 0x404050, 1.6), new AmbientLight(0xffffff, 0.3));
-    const key = new DirectionalLight(0xffffff, 2.2);
-    key.position.set(0.5, 0.8, 1.5);
-    this._scene.add(key);
-    this._camera = new PerspectiveCamera(25, 1, 0.01, 100);
-    this._resize = new ResizeObserver(() => this._fit());
-    this._resize.observe(this);
-    this._canvas.addEventListener('webglcontextlost', (e) => { e.preventDefault(); this._fail('NO_WEBGL', 'The 3D view lost its WebGL context; it comes back when the browser restores it.'); });
-  }
-
-  _fit() {
-    if (!this._renderer) return;
-    const w = Math.max(1, this.clientWidth), h = Math.max(1, this.clientHeight);
-    this._renderer.setPixelRatio(Math.min(2, globalThis.devicePixelRatio || 1));
-    this._renderer.setSize(w, h, false);
-    this._camera.aspect = w / h;
-    if (this.rig) this.rig.frame(this._camera);
-    this._camera.updateProjectionMatrix();
-    this.render();
   }
 
   /** Draws the avatar now (frames are drawn automatically; call after changing the rig yourself). */
   render() {
-    if (this._renderer && this._scene) this._renderer.render(this._scene, this._camera);
+    this._view?.render();
   }
 
   /**
@@ -173,17 +162,17 @@ export class AumotionAvatarElement extends HTMLElement {
     try {
       rig = await loadAvatar(source, { mirror: this.mirror });
     } catch (err) {
-      if (request === this._avatarRequest) this._fail(err.code ?? 'AVATAR', err.message);
+      if (request === this._avatarRequest) this._fail(asAumotionError(err).code, err.message);
       throw err;
     }
     if (request !== this._avatarRequest) {
       rig.dispose();
       return { supported: [...rig.supported], missing: [...rig.missing], superseded: true };
     }
-    if (this.rig) { this._scene?.remove(this.rig.object3d); this.rig.dispose(); }
+    const old = this.rig;
     this.rig = rig;
-    this._scene?.add(rig.object3d);
-    this._fit();
+    this._view?.setRig(rig);
+    old?.dispose();
     const detail = { supported: [...rig.supported], missing: [...rig.missing] };
     this.dispatchEvent(new CustomEvent('avatarload', { detail, bubbles: true, composed: true }));
     return detail;
@@ -191,7 +180,7 @@ export class AumotionAvatarElement extends HTMLElement {
 
   /** The avatar's glTF bytes (for the exporter), as the rig read them. */
   async avatarBytes() {
-    if (!this.rig?.sourceBytes) throw new Error('aumotion: no avatar is loaded');
+    if (!this.rig?.sourceBytes) throw new AumotionError('NO_AVATAR', 'no avatar is loaded');
     return this.rig.sourceBytes;
   }
 
@@ -219,74 +208,77 @@ export class AumotionAvatarElement extends HTMLElement {
   }
 
   _startCamera() {
-    // One start at a time: a double click must not open two streams (the first would never stop).
-    this._cameraStart ??= this._openCamera().finally(() => { this._cameraStart = null; });
-    return this._cameraStart;
+    if (!this.pipeline && !this.stream) {
+      return Promise.reject(this._fail('MODEL', 'The camera cannot start: the face models did not load (see the message above, then reload the page).'));
+    }
+    return this._camera.start(); // one start at a time, in the loop
   }
 
-  async _openCamera() {
-    if (this.stream) return;
-    if (!this.pipeline) throw this._fail('MODELS', 'The camera cannot start: the face models did not load (see the message above, then reload the page).');
-    if (!navigator.mediaDevices?.getUserMedia) {
-      throw this._fail('NO_CAMERA', 'This browser gives no camera access here (getUserMedia needs a secure https:// or localhost page).');
-    }
-    const gen = ++this._liveGen;
-    let stream;
-    try {
-      stream = await navigator.mediaDevices.getUserMedia({ video: { width: { ideal: 640 }, height: { ideal: 480 }, facingMode: 'user' }, audio: false });
-    } catch (err) {
-      const why = err.name === 'NotAllowedError' ? 'permission to use the camera was denied' : err.name === 'NotFoundError' || err.name === 'OverconstrainedError' ? 'no camera was found' : err.name === 'NotReadableError' ? 'the camera is in use by another application' : err.message;
-      throw this._fail(err.name === 'NotAllowedError' ? 'CAMERA_DENIED' : 'NO_CAMERA', `The camera could not start: ${why}.`);
-    }
-    if (gen !== this._liveGen) { // stopCamera() was called while the browser was asking
-      for (const track of stream.getTracks()) track.stop();
-      return;
-    }
-    this.stream = stream;
+  _cameraStarted() {
     this._hideMessage();
-    this.video.srcObject = stream;
-    await this.video.play();
     if (!this.pipeline.videoRunning) this.pipeline.reset(); // a video in progress keeps its tracker state
     this._gaps.reset();
-    this._scheduleLive(gen);
   }
 
+  /** Stops the webcam and the live loop (a frame still in flight is dropped when it returns); a take being recorded ends and is kept. */
   stopCamera() {
-    this._liveGen++; // ends the live loop; a frame still in flight is dropped when it returns
-    if (this._liveCallback != null) this.video.cancelVideoFrameCallback?.(this._liveCallback);
-    this._liveCallback = null;
-    for (const track of this.stream?.getTracks() ?? []) track.stop();
-    this.stream = null;
-    this.video.srcObject = null;
-  }
-
-  _scheduleLive(gen) {
-    if (!this.stream || gen !== this._liveGen) return;
-    if (this.video.requestVideoFrameCallback) this._liveCallback = this.video.requestVideoFrameCallback((now) => this._liveFrame(gen, now));
-    else requestAnimationFrame((now) => this._liveFrame(gen, now));
-  }
-
-  async _liveFrame(gen, timeMs) {
-    // One frame in flight at most: a new camera frame while the worker is busy is skipped, so the
-    // avatar lags by at most one frame instead of queuing.
-    if (gen === this._liveGen && this.pipeline && !this.pipeline.busy && !this.pipeline.videoRunning && this.video.readyState >= 2) {
-      try {
-        const result = await this.pipeline.process(this.video, timeMs);
-        if (gen === this._liveGen) this._showLive(result, timeMs);
-      } catch (err) {
-        if (gen === this._liveGen) this._fail('PIPELINE', err.message);
-      }
-    }
-    this._scheduleLive(gen);
+    if (this.take) this.stopRecording().catch(() => {});
+    this._camera.stop();
   }
 
   _showLive(result, timeMs) {
     if (this.calibration.calibrating && result.aus) this.calibration.addSample(result.aus);
     const aus = this.calibration.apply(result.aus);
-    const shown = this._gaps.next(timeMs / 1000, result.face ? aus : null, result.pose?.quaternion ?? null);
+    const shown = this._gaps.next(timeMs, result.face ? aus : null, result.pose.ok ? result.pose.quaternion : null);
     this._applyFilled(shown); // in the subject's frame: the rig mirrors when asked
 
     this._emitFrame(result, aus);
+    if (this.take && ++this.take.frames >= this.take.maxFrames) {
+      this.stopRecording().catch(() => {});
+      this._fail('TOO_LARGE', 'The take reached its length limit (an hour at 30 frames/s); it was stopped and kept.');
+    }
+  }
+
+  // ---- live takes ---------------------------------------------------------------------------
+
+  /**
+   * Starts recording a live take while the camera runs: every camera frame the avatar shows from now
+   * on is kept (in the worker), with the AUs as shown (this calibration), timed by the camera frames'
+   * timestamps from the take's first frame. stopRecording() ends it; then download() makes its files.
+   * @returns {Promise<void>}
+   */
+  async startRecording() {
+    await this.ready;
+    if (this.take) return;
+    if (!this.stream) throw this._fail('NO_CAMERA', 'Start the camera to record a take.');
+    const { baseline, gain } = this.calibration;
+    this.take = { frames: 0, maxFrames: Infinity };
+    try {
+      const { maxFrames } = await this.pipeline.startRecording({ name: 'camera take', calibration: { baseline: Array.from(baseline), gain: Array.from(gain) } });
+      if (this.take) this.take.maxFrames = maxFrames;
+    } catch (err) {
+      this.take = null;
+      throw this._fail(asAumotionError(err).code, err.message);
+    }
+  }
+
+  /**
+   * Ends the live take; it becomes `recording` (played back and downloaded like a processed video).
+   * Resolves what processVideo() does; dispatches `recordingstop` (detail: { frames, seconds }).
+   * @returns {Promise<import('./aumotionWorkerClient.js').VideoResult>}
+   */
+  async stopRecording() {
+    if (!this.take) throw this._fail('NO_RESULT', 'No take is being recorded.');
+    this.take = null;
+    let result;
+    try {
+      result = await this.pipeline.stopRecording();
+    } catch (err) {
+      throw this._fail(asAumotionError(err).code, err.message);
+    }
+    this.recording = new RecordedTake(result);
+    this.dispatchEvent(new CustomEvent('recordingstop', { detail: { frames: result.frames, seconds: result.seconds }, bubbles: true, composed: true }));
+    return result;
   }
 
   _applyFilled({ aus, quaternion }) {
@@ -295,12 +287,8 @@ export class AumotionAvatarElement extends HTMLElement {
   }
 
   _emitFrame(result, aus, source = 'camera') {
-    const detail = trackFrameJSON(result.index, { ...result, pose: result.pose ?? { ok: false }, aus });
-    detail.source = source;
-    detail.mode = result.mode;
-    detail.ms = result.ms;
-    detail.width = result.width;
-    detail.height = result.height;
+    /** @type {AumotionFrameDetail} */
+    const detail = { ...result, aus: aus && Float32Array.from(aus), source }; // `result` is the worker's copy
     this.dispatchEvent(new CustomEvent('frame', { detail, bubbles: true, composed: true }));
   }
 
@@ -313,7 +301,7 @@ export class AumotionAvatarElement extends HTMLElement {
     this.calibration.begin();
     await new Promise((r) => setTimeout(r, ms));
     const n = this.calibration.finish();
-    if (!n) throw this._fail('CALIBRATION', 'Calibration needs your face in view for about a second; no face was seen.');
+    if (!n) throw this._fail('NO_FACE', 'Calibration needs your face in view for about a second; no face was seen.');
     saveCalibration(this.calibration);
     return n;
   }
@@ -341,7 +329,7 @@ export class AumotionAvatarElement extends HTMLElement {
    * The neutral calibration is not applied: it belongs to the camera's user, and a video may show
    * someone else; playback and exports show the model's AUs as they are.
    * @param {File|Blob} file
-   * @param {{ onProgress?: (p: { done: number, total: number, fps: number, latest: import('./aumotionWorkerClient.js').WorkerFrame|null }) => void, signal?: AbortSignal }} [opts]
+   * @param {{ onProgress?: (p: { done: number, total: number, fps: number, latest: import('./aumotionFrame.js').AumotionFrame|null }) => void, signal?: AbortSignal }} [opts]
    * @returns {Promise<import('./aumotionWorkerClient.js').VideoResult>}
    */
   async processVideo(file, { onProgress, signal } = {}) {
@@ -363,25 +351,14 @@ export class AumotionAvatarElement extends HTMLElement {
         },
       });
     } catch (err) {
-      throw this._fail(err.code ?? 'VIDEO', err.message);
+      throw this._fail(asAumotionError(err).code, err.message);
     }
     this.pipeline.reset();
     this._gaps.reset();
     if (result.cancelled) return result;
-    this.recording = { ...result, filled: this._fillRecording(result) };
-    if (!result.curves.face.some(Boolean)) this._fail('NO_FACE', `No face was found in any of the ${result.frames} frames of this video.`);
+    this.recording = new RecordedTake(result);
+    if (!this.recording.hasFace) this._fail('NO_FACE', `No face was found in any of the ${result.frames} frames of this video.`);
     return result;
-  }
-
-  _fillRecording({ curves, frames, source }) {
-    // The same gap rule as the .glb export (faceGaps.js): a frame without AUs or without a solved
-    // pose holds, then eases, that part.
-    const light = [];
-    for (let i = 0; i < frames; i++) {
-      const face = curves.face[i] === 1;
-      light.push({ time: curves.time[i] / 1000, face: face || curves.pose[i] === 1, aus: face ? curves.aus.subarray(i * AU_COUNT, (i + 1) * AU_COUNT) : null, pose: curves.pose[i] ? { quaternion: curves.quaternion.subarray(i * 4, i * 4 + 4) } : null });
-    }
-    return fillFaceGaps(light, { fps: source.fps });
   }
 
   /**
@@ -389,10 +366,8 @@ export class AumotionAvatarElement extends HTMLElement {
    * @param {number} i
    */
   showRecordedFrame(i) {
-    const f = this.recording?.filled;
-    if (!f || !f.aus.length) return;
-    const k = Math.max(0, Math.min(f.aus.length - 1, i));
-    this._applyFilled({ aus: f.aus[k], quaternion: f.quaternions[k] });
+    const pose = this.recording?.poseAt(i);
+    if (pose) this._applyFilled(pose);
   }
 
   /**
@@ -401,18 +376,11 @@ export class AumotionAvatarElement extends HTMLElement {
    * @returns {number}
    */
   recordedFrameAt(timeMs) {
-    const t = this.recording?.curves.time;
-    if (!t?.length) return -1;
-    let lo = 0, hi = t.length - 1;
-    while (lo < hi) {
-      const mid = (lo + hi + 1) >> 1;
-      if (t[mid] <= timeMs + 0.5) lo = mid; else hi = mid - 1;
-    }
-    return lo;
+    return this.recording?.frameAt(timeMs) ?? -1;
   }
 
   /**
-   * A download of the last processed video: 'glb' (the avatar with its animation; plain glTF that
+   * A download of the last processed video or recorded take: 'glb' (the avatar with its animation; plain glTF that
    * every tool opens, or `{ compress: 'meshopt' }`), 'json' (the `aumotion track` document) or 'csv'.
    * Resolves a Blob.
    * @param {'glb'|'json'|'csv'} format
@@ -420,9 +388,8 @@ export class AumotionAvatarElement extends HTMLElement {
    * @returns {Promise<Blob>}
    */
   async download(format, { compress = 'none' } = {}) {
-    if (!this.recording) throw this._fail('NO_VIDEO', 'Process a video first.');
-    if (format === 'glb') return this.pipeline.download('glb', { avatar: await this.avatarBytes(), mirror: this.mirror, compress });
-    return this.pipeline.download(format);
+    if (!this.recording) throw this._fail('NO_RESULT', 'Process a video or record a take first.');
+    return downloadTake(this.pipeline, format, { avatar: () => this.avatarBytes(), mirror: this.mirror, compress });
   }
 
   /**
@@ -437,40 +404,23 @@ export class AumotionAvatarElement extends HTMLElement {
   _fail(code, message) {
     this._message.textContent = message;
     this._message.hidden = false;
-    const err = Object.assign(new Error(message), { code });
+    const err = new AumotionError(code, message);
     this.dispatchEvent(new CustomEvent('error', { detail: { code, message }, bubbles: true, composed: true }));
     return err;
   }
 
   _hideMessage() {
-    if (this._renderer !== null) this._message.hidden = true; // "no WebGL" stays: it does not go away
+    if (this._view !== null) this._message.hidden = true; // "no WebGL" stays: it does not go away
   }
 
   dispose() {
     this.stopCamera();
-    this._resize?.disconnect();
+    this._view?.dispose();
     this.pipeline?.dispose();
     this.pipeline = null;
     this.rig?.dispose();
     this.rig = null;
-    this._renderer?.dispose();
     this._connected = false;
-  }
-}
-
-function loadCalibration() {
-  try {
-    return AuCalibration.fromJSON(JSON.parse(globalThis.localStorage?.getItem(CALIBRATION_KEY) ?? 'null'));
-  } catch {
-    return new AuCalibration();
-  }
-}
-
-function saveCalibration(cal) {
-  try {
-    globalThis.localStorage?.setItem(CALIBRATION_KEY, JSON.stringify(cal));
-  } catch {
-    // storage full or blocked (private mode): the calibration still applies for this session
   }
 }
 

@@ -7,31 +7,16 @@
 //
 // Where module workers are unavailable, createAumotionWorker falls back to running in this thread
 // (same API), so embedding pages need no special casing.
-import { MediaError } from './mediaError.js';
+import { AumotionError, fromErrorData } from './aumotionError.js';
 
 /**
- * A frame from AumotionWorker.process(): a copy (not reused), `time` in ms, `pose` null when not solved.
- * @typedef {object} WorkerFrame
- * @property {number} index
- * @property {number} time       ms, as passed in
- * @property {boolean} face
- * @property {'none'|'detected'|'tracked'} mode
- * @property {number} confidence 0..1
- * @property {number[]|null} box [x, y, w, h], pixels
- * @property {Float32Array|null} landmarks 68 x (x, y) interleaved, pixels
- * @property {Float32Array|null} aus 24 values 0..1 in AU_NAMES order
- * @property {{ quaternion: number[], yawPitchRoll: number[], translation: number[], ok: true }|null} pose
- * @property {{ track: number, au: number }} ms per-stage milliseconds
- * @property {number} width
- * @property {number} height
- *
  * What processVideo() resolves (`curves`: typed arrays, n = frames).
  * @typedef {object} VideoResult
  * @property {boolean} cancelled
  * @property {number} frames
  * @property {{ file: string, width: number, height: number, fps: number, frames: number }} [source]
  * @property {number} [seconds] processing time
- * @property {{ aus: Float32Array, yawPitchRoll: Float32Array, quaternion: Float32Array, face: Uint8Array, time: Float64Array|Float32Array }} [curves]
+ * @property {{ aus: Float32Array, yawPitchRoll: Float32Array, quaternion: Float32Array, face: Uint8Array, pose: Uint8Array, time: Float64Array }} [curves] n = frames: aus n×24, yawPitchRoll n×3, quaternion n×4, face (AUs present) and pose (solved) n, time ms n
  *
  * @typedef {{ crossOriginIsolated: boolean, auThreads: number, inWorker: boolean }} WorkerInfo
  */
@@ -46,7 +31,7 @@ export class AumotionWorker {
     this.busy = false; // a live frame is in flight
     this.videoRunning = false;
     worker.onmessage = ({ data }) => this._receive(data);
-    worker.onerror = (event) => this._failAll(new Error(`aumotion worker failed: ${event.message ?? 'unknown error'}`));
+    worker.onerror = (event) => this._failAll(new AumotionError('WORKER', `the aumotion worker failed: ${event.message ?? 'unknown error'}`));
   }
 
   _receive(data) {
@@ -56,7 +41,7 @@ export class AumotionWorker {
     if (!pending) return;
     this._pending.delete(data.id);
     if (data.ok) pending.resolve(data.result);
-    else pending.reject(data.error.name === 'MediaError' ? new MediaError(data.error.message, data.error.code) : Object.assign(new Error(data.error.message), { code: data.error.code }));
+    else pending.reject(fromErrorData(data.error));
   }
 
   _failAll(err) {
@@ -79,10 +64,10 @@ export class AumotionWorker {
    * closed for the caller) or a <video>/<canvas>/<img> (captured to an ImageBitmap first).
    * @param {ImageBitmap|VideoFrame|ImageBitmapSource} source
    * @param {number} timeMs
-   * @returns {Promise<WorkerFrame>} { index, time, face, mode, confidence, box, landmarks, aus, pose, ms, width, height }
+   * @returns {Promise<import('./aumotionFrame.js').AumotionFrame>} a copy (yours to keep)
    */
   async process(source, timeMs) {
-    if (this.videoRunning) throw new Error('aumotion: a video is being processed; live frames wait until it finishes');
+    if (this.videoRunning) throw new AumotionError('BUSY', 'a video is being processed; live frames wait until it finishes');
     const image = source instanceof ImageBitmap || (typeof VideoFrame !== 'undefined' && source instanceof VideoFrame) ? source : await createImageBitmap(source);
     this.busy = true;
     try {
@@ -91,6 +76,21 @@ export class AumotionWorker {
       this.busy = false;
     }
   }
+
+  /**
+   * Starts a live take: every camera frame process() handles from now on is kept (in the worker),
+   * timed from the take's first frame. Resolves { maxFrames } (the take's cap, MAX_TAKE_FRAMES).
+   * @param {{ name?: string, calibration?: { baseline: number[], gain: number[] } }} [opts] `name`: the
+   *   take's name in its files (source.file); `calibration`: the AuCalibration the take's AUs get
+   * @returns {Promise<{ maxFrames: number }>}
+   */
+  startRecording({ name, calibration } = {}) { return this._call('take', { action: 'start', name, calibration }).promise; }
+
+  /**
+   * Ends the live take; it becomes what download() makes files of. Resolves like processVideo().
+   * @returns {Promise<VideoResult>}
+   */
+  stopRecording() { return this._call('take', { action: 'stop' }).promise; }
 
   /** @returns {Promise<void>} */
   reset() { return this._call('reset').promise; }
@@ -101,13 +101,13 @@ export class AumotionWorker {
    * Processes every frame of a video file. Resolves { cancelled, source, frames, seconds, curves }
    * (curves: aus n*24, yawPitchRoll n*3, quaternion n*4, face n, time n, as typed arrays).
    * @param {Blob} file
-   * @param {{ onProgress?: (p: { done: number, total: number, fps: number, latest: WorkerFrame|null }) => void,
-   *   onFrame?: (frame: WorkerFrame) => void, signal?: AbortSignal }} [opts] `onFrame`: every frame's result, in order
+   * @param {{ onProgress?: (p: { done: number, total: number, fps: number, latest: import('./aumotionFrame.js').AumotionFrame|null }) => void,
+   *   onFrame?: (frame: import('./aumotionFrame.js').AumotionFrame) => void, signal?: AbortSignal }} [opts] `onFrame`: every frame's result, in order
    *   (without it, progress carries the latest frame about every 100 ms)
    * @returns {Promise<VideoResult>}
    */
   async processVideo(file, { onProgress, onFrame, signal } = {}) {
-    if (this.videoRunning) throw new Error('aumotion: a video is already being processed');
+    if (this.videoRunning) throw new AumotionError('BUSY', 'a video is already being processed');
     this.videoRunning = true;
     const { id, promise } = this._call('video', { file, frames: Boolean(onFrame) });
     if (onProgress) this._progress.set(id, onProgress);
@@ -126,7 +126,7 @@ export class AumotionWorker {
   }
 
   /**
-   * The last processed video as a Blob: 'json' (the `aumotion track` document), 'csv', or 'glb'
+   * The last processed video or recorded take as a Blob: 'json' (the `aumotion track` document), 'csv', or 'glb'
    * (`extra.avatar`: the avatar's bytes, `extra.mirror`, `extra.compress`: 'none' or 'meshopt');
    * 'frames' resolves the JSON frames.
    * @param {'json'|'csv'|'glb'|'frames'} format
@@ -136,7 +136,7 @@ export class AumotionWorker {
   download(format, extra = {}) { return this._call('download', { format, ...extra }).promise; }
 
   dispose() {
-    this._failAll(new Error('aumotion: the pipeline was disposed'));
+    this._failAll(new AumotionError('DISPOSED', 'the pipeline was disposed'));
     this._worker.terminate();
   }
 }
@@ -186,7 +186,7 @@ export async function createAumotionWorker({ worker: useWorker = true, ...option
       try {
         return await start(worker, options);
       } catch (err) {
-        if (!/worker failed/.test(err.message)) throw err; // a model error is the same in any thread
+        if (err.code !== 'WORKER') throw err; // a model error is the same in any thread
       }
     }
   }

@@ -2,6 +2,7 @@
 // trackers: the module is compiled once.
 import createAumotionCore from '../../wasm/dist/aumotion_core.js';
 import { ASSET_URLS, loadBytes } from './assets.js';
+import { AumotionError } from './aumotionError.js';
 
 let corePromise = null;
 
@@ -9,7 +10,12 @@ let corePromise = null;
 export function loadCore({ wasm } = {}) {
   if (!corePromise || wasm) {
     const promise = loadBytes(wasm ?? ASSET_URLS.coreWasm, 'WebAssembly core')
-      .then((wasmBinary) => createAumotionCore({ wasmBinary }));
+      .then((wasmBinary) => createAumotionCore({ wasmBinary }))
+      .catch((err) => {
+        if (err instanceof AumotionError) throw err;
+        const oom = err instanceof RangeError && /memory/i.test(err.message);
+        throw new AumotionError(oom ? 'OUT_OF_MEMORY' : 'INTERNAL', `the WebAssembly core cannot be started: ${err?.message ?? err}`, { cause: err });
+      });
     if (wasm) return promise;
     corePromise = promise.catch((err) => {
       corePromise = null; // let a later call retry (e.g. after a network error)
@@ -22,11 +28,67 @@ export function loadCore({ wasm } = {}) {
 /** Copies `bytes` into WASM memory, calls fn(ptr, length), frees it. */
 export function withHeapBytes(core, bytes, fn) {
   const ptr = core._malloc(bytes.length);
-  if (!ptr) throw new Error('aumotion: out of WebAssembly memory');
+  if (!ptr) throw new AumotionError('OUT_OF_MEMORY', 'out of WebAssembly memory');
   try {
     core.HEAPU8.set(bytes, ptr);
     return fn(ptr, bytes.length);
   } finally {
     core._free(ptr);
   }
+}
+
+/** The NUL-terminated UTF-8 string at `ptr` in WASM memory. */
+export function readCString(core, ptr) {
+  if (!ptr) return '';
+  const heap = core.HEAPU8;
+  let end = ptr;
+  while (heap[end]) end++;
+  return new TextDecoder().decode(heap.subarray(ptr, end));
+}
+
+const abiCache = new WeakMap();
+
+/** The version of the core's ABI this code reads (wasm/src/abi.hpp kVersion). */
+export const CORE_ABI_VERSION = 1;
+
+/**
+ * The core's ABI (wasm/src/abi.hpp), as au_abi_json() reports it.
+ * @typedef {{ offset: number, length: number }} AbiField  a field of a float array
+ * @typedef {object} CoreAbi
+ * @property {number} version
+ * @property {number} maxFrameSide
+ * @property {number} resultSize
+ * @property {Record<string, AbiField>} result
+ * @property {number} poseSize
+ * @property {Record<string, AbiField>} pose
+ * @property {Record<string, number>} options
+ * @property {string[]} modes
+ * @property {Record<string, number>} status
+ */
+
+/**
+ * The core's ABI as it reports it (au_abi_json, defined once in wasm/src/abi.hpp): the result and
+ * pose layouts (`{ offset, length }` in floats per field), `resultSize`, `poseSize`, the option keys,
+ * the mode names, the return codes (`status`) and `maxFrameSide`. Read once per core, frozen.
+ * @param {object} core
+ * @returns {CoreAbi}
+ */
+export function coreAbi(core) {
+  let abi = abiCache.get(core);
+  if (abi) return abi;
+  if (typeof core._au_abi_json !== 'function') {
+    throw new AumotionError('INTERNAL', 'the WebAssembly core does not report its ABI (au_abi_json): it is older than this code; rebuild wasm/dist (wasm/build.sh)');
+  }
+  abi = JSON.parse(readCString(core, core._au_abi_json()));
+  if (abi.version !== CORE_ABI_VERSION) {
+    throw new AumotionError('INTERNAL', `the WebAssembly core's ABI is version ${abi.version}, this code reads version ${CORE_ABI_VERSION}: rebuild wasm/dist or update the package`);
+  }
+  deepFreeze(abi);
+  abiCache.set(core, abi);
+  return abi;
+}
+
+function deepFreeze(o) {
+  for (const v of Object.values(o)) if (v && typeof v === 'object') deepFreeze(v);
+  return Object.freeze(o);
 }

@@ -1,5 +1,5 @@
-// What the avatar does while the tracker has no face: it holds the last pose for GAP_HOLD_S, then
-// eases back to neutral (AUs -> 0, head rotation -> identity) over GAP_EASE_S with a smoothstep.
+// What the avatar does while the tracker has no face: it holds the last pose for GAP_HOLD_MS, then
+// eases back to neutral (AUs -> 0, head rotation -> identity) over GAP_EASE_MS with a smoothstep.
 // Frames before the first face are neutral. AUs and head rotation are gap-filled separately (a frame
 // with a face but no solved pose keeps its AUs and eases only the rotation). Pure functions: the glTF
 // exporter and the page's playback use the same curve.
@@ -8,13 +8,13 @@
 import { AU_COUNT } from './auNames.js';
 import { MIRRORED_AU } from './avatarMorphNames.js';
 
-/** Seconds the last pose is held after the face is lost. */
-export const GAP_HOLD_S = 0.25;
-/** Seconds of the ease back to neutral that follows the hold. */
-export const GAP_EASE_S = 0.5;
+/** Milliseconds the last pose is held after the face is lost. */
+export const GAP_HOLD_MS = 250;
+/** Milliseconds of the ease back to neutral that follows the hold. */
+export const GAP_EASE_MS = 500;
 
-/** Weight of the last pose `t` seconds after the face was lost: 1 during the hold, smoothstep down to 0. */
-export function gapWeight(t, hold = GAP_HOLD_S, ease = GAP_EASE_S) {
+/** Weight of the last pose `t` ms after the face was lost: 1 during the hold, smoothstep down to 0. */
+export function gapWeight(t, hold = GAP_HOLD_MS, ease = GAP_EASE_MS) {
   if (t <= hold) return 1;
   if (ease <= 0 || t >= hold + ease) return 0;
   const u = (t - hold) / ease;
@@ -42,28 +42,28 @@ function setQ(out, x, y, z, w) {
   return out;
 }
 
-/** Frame time in seconds: the track JSON's `time` (s) when strictly increasing, else index / fps. */
+/** Frame times in ms: the track JSON's `time` (s) when strictly increasing, else index / fps. */
 export function frameTimes(frames, fps) {
   const times = new Float64Array(frames.length);
   let ok = true;
   for (let i = 0; i < frames.length; i++) {
-    times[i] = Number(frames[i]?.time);
+    times[i] = Number(frames[i]?.time) * 1000;
     if (!Number.isFinite(times[i]) || (i > 0 && !(times[i] > times[i - 1]))) ok = false;
   }
   if (ok) return times;
   const rate = fps > 0 ? fps : 30;
-  return times.map((_, i) => i / rate);
+  return times.map((_, i) => (i * 1000) / rate);
 }
 
 /**
  * Per-frame AUs and head rotation with face gaps filled.
  * @param {Array<{ time?: number, face: boolean, aus?: number[]|null, pose?: { quaternion: number[] }|null }>} frames
- *   `aumotion track` frames (time in seconds)
- * @param {{ fps?: number, hold?: number, ease?: number, mirror?: boolean }} [opts] `mirror`: swap
- *   Left/Right AUs and mirror the rotation (the avatar as the user's reflection)
- * @returns {{ times: Float64Array, aus: Float32Array[], quaternions: Float32Array[], noFace: boolean[] }}
+ *   `aumotion track` frames (the file format: time in seconds)
+ * @param {{ fps?: number, hold?: number, ease?: number, mirror?: boolean }} [opts] hold, ease: ms; `mirror`:
+ *   swap Left/Right AUs and mirror the rotation (the avatar as the user's reflection)
+ * @returns {{ times: Float64Array, aus: Float32Array[], quaternions: Float32Array[], noFace: boolean[] }} times in ms
  */
-export function fillFaceGaps(frames, { fps = 0, hold = GAP_HOLD_S, ease = GAP_EASE_S, mirror = false } = {}) {
+export function fillFaceGaps(frames, { fps = 0, hold = GAP_HOLD_MS, ease = GAP_EASE_MS, mirror = false } = {}) {
   const times = frameTimes(frames, fps);
   const filler = new FaceGapFiller({ hold, ease, mirror });
   const aus = [], quaternions = [], noFace = [];
@@ -78,7 +78,8 @@ export function fillFaceGaps(frames, { fps = 0, hold = GAP_HOLD_S, ease = GAP_EA
 
 /** The same curve one frame at a time (live playback). `next()` returns reused arrays. */
 export class FaceGapFiller {
-  constructor({ hold = GAP_HOLD_S, ease = GAP_EASE_S, mirror = false } = {}) {
+  /** @param {{ hold?: number, ease?: number, mirror?: boolean }} [opts] hold, ease: ms */
+  constructor({ hold = GAP_HOLD_MS, ease = GAP_EASE_MS, mirror = false } = {}) {
     Object.assign(this, { hold, ease, mirror });
     this.aus = new Float32Array(AU_COUNT);
     this.quaternion = new Float32Array([0, 0, 0, 1]);
@@ -93,23 +94,23 @@ export class FaceGapFiller {
     this._poseLostAt = -Infinity;
   }
 
-  /** `timeS`: seconds; `aus`: 24 values or null; `quaternion`: [x,y,z,w] or null. */
-  next(timeS, aus, quaternion) {
+  /** `timeMs`: ms; `aus`: 24 values or null; `quaternion`: [x,y,z,w] or null. */
+  next(timeMs, aus, quaternion) {
     if (aus) {
       for (let k = 0; k < AU_COUNT; k++) this._lastAus[k] = aus[this.mirror ? MIRRORED_AU[k] : k];
-      this._ausLostAt = timeS;
+      this._ausLostAt = timeMs;
       this.aus.set(this._lastAus);
     } else {
-      const w = gapWeight(timeS - this._ausLostAt, this.hold, this.ease);
+      const w = gapWeight(timeMs - this._ausLostAt, this.hold, this.ease);
       for (let k = 0; k < AU_COUNT; k++) this.aus[k] = this._lastAus[k] * w;
     }
     if (quaternion) {
       if (this.mirror) mirrorQuaternion(quaternion, this._lastQ);
       else setQ(this._lastQ, quaternion[0], quaternion[1], quaternion[2], quaternion[3]);
-      this._poseLostAt = timeS;
+      this._poseLostAt = timeMs;
       this.quaternion.set(this._lastQ);
     } else {
-      scaleRotation(this._lastQ, gapWeight(timeS - this._poseLostAt, this.hold, this.ease), this.quaternion);
+      scaleRotation(this._lastQ, gapWeight(timeMs - this._poseLostAt, this.hold, this.ease), this.quaternion);
     }
     return { aus: this.aus, quaternion: this.quaternion };
   }

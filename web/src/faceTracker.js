@@ -3,35 +3,23 @@
 //   const tracker = await createFaceTracker();
 //   const frame = tracker.process(rgba, width, height, timeMs);
 //
-// `process` returns the same TrackerFrame object every call (its typed arrays are overwritten):
-// nothing is allocated per frame. Copy what you keep, or use frameToJSON().
+// `process` returns the same frame object every call (an AumotionFrame, aumotionFrame.js, whose
+// typed arrays are overwritten): nothing is allocated per frame. Copy what you keep (copyFrame).
+//
+// The core's result layout, option keys, mode names and return codes are not copied here: the
+// core reports them (coreAbi, from wasm/src/abi.hpp) and the tracker reads them once, when made.
 import { ASSET_URLS, loadBytes } from './assets.js';
-import { loadCore, withHeapBytes } from './core.js';
-import { trackFrameJSON } from './trackSchema.js';
+import { coreAbi, loadCore, readCString, withHeapBytes } from './core.js';
+import { createFrame } from './aumotionFrame.js';
+import { AumotionError } from './aumotionError.js';
 
-// Offsets into the core's result array (wasm/src/capi.cpp).
-const R = { face: 0, mode: 1, confidence: 2, box: 3, landmarks: 7, quaternion: 143, yawPitchRoll: 147, translation: 150, reproj: 153, poseOk: 154 };
-const MODES = ['none', 'detected', 'tracked'];
-const OPTION_KEYS = { acquireThreshold: 0, keepThreshold: 1, minEyeDistance: 2, detectorMaxInputSide: 3, detectorMinNeighbors: 4, detectorScaleFactor: 5 };
+/** The largest frame side the core takes, pixels (the core's `maxFrameSide`, which the tracker checks against). */
 export const MAX_FRAME_SIDE = 8192;
 
+// The AumotionError code of each of the core's return codes (abi.hpp AU_ERRORS, by name).
+const STATUS_CODES = { args: 'BAD_ARGUMENT', size: 'BAD_ARGUMENT', model: 'MODEL', notReady: 'INTERNAL' };
+
 /**
- * @typedef {object} HeadPose
- * @property {Float32Array} quaternion   [x, y, z, w], three.js convention (+x right, +y up, +z to the viewer)
- * @property {Float32Array} yawPitchRoll degrees: yaw > 0 subject turns to their left, pitch > 0 looks up, roll > 0 counter-clockwise as seen
- * @property {Float32Array} translation  millimetres in the three.js camera frame (z < 0 in front of the camera)
- * @property {number} reprojectionError  RMS pixels
- * @property {boolean} ok
- *
- * @typedef {object} TrackerFrame
- * @property {number} time       caller's timestamp (ms)
- * @property {boolean} face
- * @property {'none'|'detected'|'tracked'} mode
- * @property {number} confidence 0..1
- * @property {Float32Array} box        [x, y, w, h] of the landmarks, pixels
- * @property {Float32Array} landmarks  68 x (x, y) interleaved, pixels, 0-indexed, iBUG order
- * @property {HeadPose} pose
- *
  * @typedef {object} TrackerOptions
  * @property {number} [acquireThreshold]     confidence to accept a newly detected face
  * @property {number} [keepThreshold]        confidence to keep tracking a face
@@ -52,13 +40,24 @@ export class FaceTracker {
   constructor(core, handle) {
     this._core = core;
     this._h = handle;
+    const abi = coreAbi(core);
+    this._abi = abi;
     this._resultPtr = core._au_tracker_result(handle) >> 2;
-    /** @type {TrackerFrame} */
-    this.frame = {
-      time: 0, face: false, mode: 'none', confidence: 0,
-      box: new Float32Array(4), landmarks: new Float32Array(136),
-      pose: { quaternion: new Float32Array(4), yawPitchRoll: new Float32Array(3), translation: new Float32Array(3), reprojectionError: 0, ok: false },
+    // Result offsets as plain numbers, so _read looks nothing up by name.
+    const r = abi.result;
+    this._at = {
+      face: r.face.offset, mode: r.mode.offset, confidence: r.confidence.offset, box: r.box.offset, landmarks: r.landmarks.offset,
+      quaternion: r.quaternion.offset, yawPitchRoll: r.yawPitchRoll.offset, translation: r.translation.offset,
+      reprojectionError: r.reprojectionError.offset, poseOk: r.poseOk.offset,
     };
+    /** The core's return codes -> AumotionError codes. */
+    this._statusCodes = new Map(Object.entries(abi.status).map(([name, rc]) => [rc, STATUS_CODES[name] ?? 'INTERNAL']));
+    /** The reused frame (`aus` stays null here: the AU stage is the pipeline's). */
+    this.frame = createFrame();
+    const f = this.frame, arrays = { box: f.box, landmarks: f.landmarks, quaternion: f.pose.quaternion, yawPitchRoll: f.pose.yawPitchRoll, translation: f.pose.translation };
+    for (const [name, array] of Object.entries(arrays)) {
+      if (r[name].length !== array.length) throw new AumotionError('INTERNAL', `the core's result field ${name} has ${r[name].length} values, the frame's ${array.length}`);
+    }
   }
 
   /**
@@ -67,21 +66,23 @@ export class FaceTracker {
    * @param {number} width
    * @param {number} height
    * @param {number} [timeMs]
-   * @returns {TrackerFrame} the tracker's reused frame object
+   * @returns {import('./aumotionFrame.js').AumotionFrame} the tracker's reused frame object
    */
   process(pixels, width, height, timeMs = 0) {
     const channels = this._upload(pixels, width, height);
     const rc = this._core._au_tracker_process(this._h, width, height, channels);
-    if (rc < 0) throw new Error(`aumotion: ${this._error()}`);
+    if (rc < 0) throw this._fail(rc, this._error());
+    this.frame.index++;
     return this._read(timeMs);
   }
 
   /** One fit from a given face box [x, y, w, h] (no tracking); prior 'landmarks' or 'detector'. */
   fitBox(pixels, width, height, box, { prior = 'detector' } = {}) {
-    if (!box || typeof box.length !== 'number' || box.length < 4) throw new TypeError('aumotion: fitBox needs a box [x, y, w, h]');
+    if (!box || typeof box.length !== 'number' || box.length < 4) throw new AumotionError('BAD_ARGUMENT', 'fitBox needs a box [x, y, w, h]');
     const channels = this._upload(pixels, width, height);
     const rc = this._core._au_tracker_fit_box(this._h, width, height, channels, box[0], box[1], box[2], box[3], prior === 'detector' ? 1 : 0);
-    if (rc < 0) throw new Error(`aumotion: fitBox failed (${rc}): ${this._error()}`);
+    if (rc < 0) throw this._fail(rc, `fitBox failed (${rc}): ${this._error()}`);
+    this.frame.index = 0; // one fit, not part of a sequence
     return this._read(0);
   }
 
@@ -98,40 +99,56 @@ export class FaceTracker {
     return ptr ? this._core.HEAPU8.subarray(ptr, ptr + size * size * 3) : null;
   }
 
-  /** Forget the tracked face (next frame runs the detector). */
-  reset() { this._core._au_tracker_reset(this._h); }
+  /** Forget the tracked face (next frame runs the detector) and restart frame indices. */
+  reset() {
+    this._core._au_tracker_reset(this._h);
+    this.frame.index = -1;
+  }
 
   /**
-   * Tune thresholds and the detector; see OPTION_KEYS.
+   * Tune thresholds and the detector (the names of TrackerOptions, the core's option keys).
    * @param {TrackerOptions} options
    */
   setOptions(options) {
+    this._live();
+    const keys = this._abi.options;
     for (const [name, value] of Object.entries(options)) {
-      const key = OPTION_KEYS[name];
-      if (key === undefined) throw new Error(`aumotion: unknown tracker option "${name}"`);
-      if (this._core._au_tracker_set_option(this._h, key, value) !== 0) throw new Error(`aumotion: bad value ${value} for ${name}`);
+      if (!Object.hasOwn(keys, name)) throw new AumotionError('BAD_OPTION', `unknown tracker option "${name}" (known: ${Object.keys(keys).join(', ')})`);
+      if (this._core._au_tracker_set_option(this._h, keys[name], value) !== 0) throw new AumotionError('BAD_OPTION', `bad value ${value} for ${name}: ${this._error()}`);
     }
   }
 
-  /** Camera intrinsics in pixels (default: focal = max(width, height), centred principal point). */
-  setIntrinsics({ fx, fy, cx, cy }) { this._core._au_tracker_set_intrinsics(this._h, fx, fy, cx, cy); }
+  /**
+   * Camera intrinsics in pixels (default, until set: focal = max(width, height), centred principal
+   * point). fx, fy must be > 0 and cx, cy finite, or it throws and nothing changes.
+   */
+  setIntrinsics({ fx, fy, cx, cy }) {
+    this._live();
+    const rc = this._core._au_tracker_set_intrinsics(this._h, fx, fy, cx, cy);
+    if (rc < 0) throw this._fail(rc, `bad intrinsics fx=${fx} fy=${fy} cx=${cx} cy=${cy}: ${this._error()}`);
+  }
 
   dispose() {
     if (this._h) this._core._au_tracker_destroy(this._h);
     this._h = 0;
   }
 
+  _live() {
+    if (!this._h) throw new AumotionError('DISPOSED', 'the tracker was disposed');
+  }
+
   _upload(pixels, width, height) {
-    if (!this._h) throw new Error('aumotion: the tracker was disposed');
+    this._live();
     const data = pixels?.data instanceof Uint8ClampedArray ? pixels.data : pixels;
-    if (!(data instanceof Uint8Array || data instanceof Uint8ClampedArray)) throw new TypeError('aumotion: pixels must be a Uint8Array, Uint8ClampedArray or ImageData');
-    if (!Number.isInteger(width) || !Number.isInteger(height) || width < 1 || height < 1 || width > MAX_FRAME_SIDE || height > MAX_FRAME_SIDE) {
-      throw new RangeError(`aumotion: frame size ${width}x${height} is not between 1x1 and ${MAX_FRAME_SIDE}x${MAX_FRAME_SIDE}`);
+    if (!(data instanceof Uint8Array || data instanceof Uint8ClampedArray)) throw new AumotionError('BAD_ARGUMENT', 'pixels must be a Uint8Array, Uint8ClampedArray or ImageData');
+    const max = this._abi.maxFrameSide;
+    if (!Number.isInteger(width) || !Number.isInteger(height) || width < 1 || height < 1 || width > max || height > max) {
+      throw new AumotionError('BAD_ARGUMENT', `frame size ${width}x${height} is not between 1x1 and ${max}x${max}`);
     }
     const channels = data.length === width * height * 4 ? 4 : data.length === width * height ? 1 : 0;
-    if (!channels) throw new RangeError(`aumotion: ${data.length} bytes is neither RGBA nor gray for ${width}x${height}`);
+    if (!channels) throw new AumotionError('BAD_ARGUMENT', `${data.length} bytes is neither RGBA nor gray for ${width}x${height}`);
     const ptr = this._core._au_tracker_frame_buffer(this._h, width, height, channels);
-    if (!ptr) throw new Error('aumotion: cannot allocate the frame buffer');
+    if (!ptr) throw new AumotionError('OUT_OF_MEMORY', `cannot allocate the frame buffer for ${width}x${height}: ${this._error() || 'out of WebAssembly memory'}`);
     this._core.HEAPU8.set(data, ptr); // HEAPU8 is re-read: memory may have grown
     this._lastWidth = width;
     this._lastHeight = height;
@@ -139,31 +156,35 @@ export class FaceTracker {
     return channels;
   }
 
+  // Copies the core's result into the reused frame. Allocates nothing: no subarray views, the
+  // offsets are numbers read at construction, the heap is re-read (memory may have grown).
   _read(timeMs) {
-    const r = this._core.HEAPF32.subarray(this._resultPtr, this._resultPtr + 155);
-    const f = this.frame;
+    const heap = this._core.HEAPF32, base = this._resultPtr, at = this._at, f = this.frame;
     f.time = timeMs;
-    f.face = r[R.face] > 0;
-    f.mode = MODES[r[R.mode]] ?? 'none';
-    f.confidence = r[R.confidence];
-    f.box.set(r.subarray(R.box, R.box + 4));
-    f.landmarks.set(r.subarray(R.landmarks, R.landmarks + 136));
-    f.pose.quaternion.set(r.subarray(R.quaternion, R.quaternion + 4));
-    f.pose.yawPitchRoll.set(r.subarray(R.yawPitchRoll, R.yawPitchRoll + 3));
-    f.pose.translation.set(r.subarray(R.translation, R.translation + 3));
-    f.pose.reprojectionError = r[R.reproj];
-    f.pose.ok = r[R.poseOk] > 0;
+    f.width = this._lastWidth;
+    f.height = this._lastHeight;
+    f.face = heap[base + at.face] > 0;
+    f.mode = this._abi.modes[heap[base + at.mode]] ?? 'none';
+    f.confidence = heap[base + at.confidence];
+    copyFrom(heap, base + at.box, f.box);
+    copyFrom(heap, base + at.landmarks, f.landmarks);
+    copyFrom(heap, base + at.quaternion, f.pose.quaternion);
+    copyFrom(heap, base + at.yawPitchRoll, f.pose.yawPitchRoll);
+    copyFrom(heap, base + at.translation, f.pose.translation);
+    f.pose.reprojectionError = heap[base + at.reprojectionError];
+    f.pose.ok = heap[base + at.poseOk] > 0;
     return f;
   }
 
   _error() { return readCString(this._core, this._core._au_tracker_error(this._h)); }
+
+  /** The AumotionError for the core's return code `rc`. */
+  _fail(rc, message) { return new AumotionError(this._statusCodes.get(rc) ?? 'INTERNAL', message); }
 }
 
-function readCString(core, ptr) {
-  const heap = core.HEAPU8;
-  let end = ptr;
-  while (heap[end]) end++;
-  return new TextDecoder().decode(heap.subarray(ptr, end));
+/** dst[i] = heap[from + i] for all of dst. */
+function copyFrom(heap, from, dst) {
+  for (let i = 0; i < dst.length; i++) dst[i] = heap[from + i];
 }
 
 /**
@@ -177,9 +198,16 @@ export async function createFaceTracker({ sdmModel, faceDetector, wasm, options 
     loadBytes(sdmModel ?? ASSET_URLS.sdmModel, 'SDM landmark model'),
     loadBytes(faceDetector ?? ASSET_URLS.faceDetector, 'face detector model'),
   ]);
+  coreAbi(core); // a core of another ABI fails here, before a tracker exists
   const handle = core._au_tracker_create();
-  if (!handle) throw new Error('aumotion: out of WebAssembly memory');
-  const tracker = new FaceTracker(core, handle);
+  if (!handle) throw new AumotionError('OUT_OF_MEMORY', 'out of WebAssembly memory');
+  let tracker;
+  try {
+    tracker = new FaceTracker(core, handle);
+  } catch (err) {
+    core._au_tracker_destroy(handle);
+    throw err;
+  }
   try {
     load(core, handle, sdm, core._au_tracker_load_sdm, tracker);
     load(core, handle, det, core._au_tracker_load_detector, tracker);
@@ -193,28 +221,30 @@ export async function createFaceTracker({ sdmModel, faceDetector, wasm, options 
 
 function load(core, handle, bytes, fn, tracker) {
   const rc = withHeapBytes(core, bytes, (ptr, n) => fn(handle, ptr, n));
-  if (rc !== 0) throw new Error(`aumotion: ${tracker._error()}`);
+  if (rc !== 0) throw tracker._fail(rc, tracker._error());
 }
 
 /** Solves head pose from 68 landmarks (pixels, interleaved) against the mean face; null when it cannot (e.g. NaN/inf landmarks). */
 export async function solveHeadPose(landmarks, width, height) {
   if (!landmarks || typeof landmarks.length !== 'number' || landmarks.length < 136) {
-    throw new RangeError(`aumotion: solveHeadPose needs 68 landmarks (136 numbers, x and y interleaved), got ${landmarks?.length ?? landmarks}`);
+    throw new AumotionError('BAD_ARGUMENT', `solveHeadPose needs 68 landmarks (136 numbers, x and y interleaved), got ${landmarks?.length ?? landmarks}`);
   }
   const core = await loadCore();
-  const pts = core._malloc(136 * 4), out = core._malloc(11 * 4);
+  const { pose, poseSize } = coreAbi(core);
+  const pts = core._malloc(136 * 4), out = core._malloc(poseSize * 4);
+  if (!pts || !out) {
+    core._free(pts);
+    core._free(out);
+    throw new AumotionError('OUT_OF_MEMORY', 'out of WebAssembly memory');
+  }
   try {
     core.HEAPF32.set(landmarks.length === 136 ? landmarks : Array.prototype.slice.call(landmarks, 0, 136), pts >> 2); // never past the 136 floats
     if (core._au_solve_pose(pts, width, height, out) !== 0) return null;
-    const o = core.HEAPF32.slice(out >> 2, (out >> 2) + 11);
-    return { quaternion: o.slice(0, 4), yawPitchRoll: o.slice(4, 7), translation: o.slice(7, 10), reprojectionError: o[10], ok: true };
+    const o = core.HEAPF32.slice(out >> 2, (out >> 2) + poseSize);
+    const field = ({ offset, length }) => o.slice(offset, offset + length);
+    return { quaternion: field(pose.quaternion), yawPitchRoll: field(pose.yawPitchRoll), translation: field(pose.translation), reprojectionError: o[pose.reprojectionError.offset], ok: true };
   } finally {
     core._free(pts);
     core._free(out);
   }
-}
-
-/** The `aumotion track` JSON frame for a TrackerFrame (plain arrays, rounded; no `aus`). */
-export function frameToJSON(frame, index) {
-  return trackFrameJSON(index, frame, { withAus: false });
 }

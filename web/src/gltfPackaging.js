@@ -8,6 +8,7 @@
 //   packGltf(doc, 'none' | 'meshopt');   // before io.writeBinary(doc) (an io with the meshopt encoder)
 import { Accessor } from '@gltf-transform/core';
 import { EXTMeshoptCompression, KHRMeshQuantization } from '@gltf-transform/extensions';
+import { AumotionError } from './aumotionError.js';
 
 /** The packing names the exporter, the CLI (`--compress`) and the page accept. */
 export const COMPRESSION = /** @type {const} */ (['none', 'meshopt']);
@@ -20,7 +21,7 @@ const FLOAT_ONLY = new Set(['POSITION', 'NORMAL', 'TANGENT']);
 /** Throws (code BAD_OPTION) unless `compress` is one of COMPRESSION: before any work is done. */
 export function checkCompression(compress) {
   if (!COMPRESSION.includes(compress)) {
-    throw Object.assign(new Error(`compress must be one of ${COMPRESSION.join(', ')} (got ${compress})`), { code: 'BAD_OPTION' });
+    throw new AumotionError('BAD_OPTION', `compress must be one of ${COMPRESSION.join(', ')} (got ${compress})`);
   }
 }
 

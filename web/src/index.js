@@ -1,33 +1,30 @@
-// Public API of the aumotion package (browser and Node). The stages, in data-flow order:
-// frame -> tracker (detector, SDM landmarks, EPnP pose) -> AU regressor -> filters/calibration
-// -> avatar rig / exporters. `aumotion/element` registers <aumotion-avatar> (browser only).
-export { createAumotion, Aumotion, pipelineFrameToJSON } from './pipeline.js';
+// Public API of the aumotion package (browser and Node), documented in docs/API.md. The stages, in
+// data-flow order: frame -> tracker (detector, SDM landmarks, EPnP pose) -> AU regressor ->
+// filters/calibration -> avatar rig / exporters. `aumotion/element` registers <aumotion-avatar>
+// (browser only). Everything else is internal: reachable by the subpaths in package.json only.
+export { createAumotion, Aumotion } from './pipeline.js';
 export { createAumotionWorker, AumotionWorker } from './aumotionWorkerClient.js';
-export { createFaceTracker, FaceTracker, solveHeadPose, frameToJSON } from './faceTracker.js';
-export { createAuRegressor, AuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
+export { createFaceTracker, FaceTracker, solveHeadPose } from './faceTracker.js';
+export { copyFrame } from './aumotionFrame.js';
 export { AU_NAMES, AU_COUNT } from './auNames.js';
-export { AuSmoother, DEFAULT_SMOOTHING } from './auFilter.js';
-export { OneEuroFilter } from './oneEuroFilter.js';
+export { DEFAULT_SMOOTHING } from './auFilter.js';
 export { AuCalibration } from './auCalibration.js';
-export { FaceGapFiller, fillFaceGaps } from './faceGaps.js';
 export { loadAvatar, AvatarRig } from './avatarRig.js';
-export { AvatarError } from './avatarError.js';
-export { resolveMorphTargets, canonicalMorphName, MIRRORED_AU } from './avatarMorphNames.js';
 export { exportAnimationGlb } from './animationExporter.js';
-export { trackDocument, trackToCsv, parseTrackDocument } from './trackExport.js';
-export { trackFrameJSON, TRACK_SCHEMA_VERSION } from './trackSchema.js';
-export { TrackRecording } from './trackRecording.js';
-export { openVideoFile } from './videoFileSource.js';
-export { MediaError } from './mediaError.js';
+export { DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES } from './avatarBinding.js';
+export { trackDocument, trackToJson, trackToCsv, parseTrackDocument } from './trackExport.js';
+export { toTrackFrame, TRACK_SCHEMA_VERSION } from './trackSchema.js';
+export { AumotionError, ERROR_CODES } from './aumotionError.js';
 
-// Types (TypeScript: `import type { PipelineFrame } from 'aumotion'`).
-/** @typedef {import('./pipeline.js').PipelineFrame} PipelineFrame */
+// Types (TypeScript: `import type { AumotionFrame } from 'aumotion'`).
+/** @typedef {import('./aumotionFrame.js').AumotionFrame} AumotionFrame */
+/** @typedef {import('./aumotionFrame.js').HeadPose} HeadPose */
 /** @typedef {import('./pipeline.js').AumotionOptions} AumotionOptions */
-/** @typedef {import('./faceTracker.js').TrackerFrame} TrackerFrame */
-/** @typedef {import('./faceTracker.js').HeadPose} HeadPose */
 /** @typedef {import('./faceTracker.js').FaceTrackerOptions} FaceTrackerOptions */
+/** @typedef {import('./faceTracker.js').TrackerOptions} TrackerOptions */
 /** @typedef {import('./auRegressor.js').AuRegressorOptions} AuRegressorOptions */
 /** @typedef {import('./trackSchema.js').TrackFrame} TrackFrame */
-/** @typedef {import('./aumotionWorkerClient.js').WorkerFrame} WorkerFrame */
+/** @typedef {import('./avatarBinding.js').AvatarSource} AvatarSource */
 /** @typedef {import('./aumotionWorkerClient.js').VideoResult} VideoResult */
 /** @typedef {import('./aumotionAvatarElement.js').AumotionFrameDetail} AumotionFrameDetail */
+/** @typedef {keyof typeof import('./aumotionError.js').ERROR_CODES} ErrorCode */

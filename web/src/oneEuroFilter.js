@@ -6,6 +6,7 @@
 //
 //   const f = new OneEuroFilter(24, { minCutoff: 0.2, beta: 4 });
 //   const smooth = f.filter(values, timeSeconds);   // Float32Array(24), reused
+import { AumotionError } from './aumotionError.js';
 
 const TWO_PI = 2 * Math.PI;
 
@@ -23,7 +24,7 @@ export class OneEuroFilter {
    *   dCutoff (Hz): cutoff of the speed estimate; fps: rate assumed until timestamps say otherwise.
    */
   constructor(channels, { minCutoff = 1, beta = 0, dCutoff = 1, fps = 30 } = {}) {
-    if (!(minCutoff > 0) || !(dCutoff > 0) || !(fps > 0) || !(beta >= 0)) throw new RangeError('aumotion: 1€ filter needs minCutoff, dCutoff, fps > 0 and beta >= 0');
+    if (!(minCutoff > 0) || !(dCutoff > 0) || !(fps > 0) || !(beta >= 0)) throw new AumotionError('BAD_OPTION', '1€ filter needs minCutoff, dCutoff, fps > 0 and beta >= 0');
     this.minCutoff = minCutoff;
     this.beta = beta;
     this.dCutoff = dCutoff;

@@ -3,20 +3,10 @@
 //
 //   const aumotion = await createAumotion();
 //   const frame = await aumotion.process(rgba, width, height, timeMs);
-//   // { index, time, face, mode, confidence, box, landmarks, pose, aus, ms } - reused every call
-//   // ms = { track, au } per-stage milliseconds of this frame (performance.now, for the page's readout)
+//   // an AumotionFrame (aumotionFrame.js), the same object every call: copyFrame() what you keep
 import { createFaceTracker } from './faceTracker.js';
-import { trackFrameJSON } from './trackSchema.js';
 import { createAuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
-import { AU_NAMES } from './auNames.js';
 import { AuSmoother } from './auFilter.js';
-
-/**
- * One processed frame: the tracker's fields (time in ms, face, mode, confidence, box, landmarks,
- * pose) plus `index` (0-based since the last reset), `aus` (24 intensities 0..1 in AU_NAMES order;
- * null without a face or with `au: false`) and `ms` (per-stage milliseconds). Reused every call.
- * @typedef {import('./faceTracker.js').TrackerFrame & { index: number, aus: Float32Array|null, ms: { track: number, au: number } }} PipelineFrame
- */
 
 /**
  * Options of createAumotion().
@@ -36,34 +26,30 @@ export class Aumotion {
     this.tracker = tracker;
     this.regressor = regressor;
     this.smoother = smoother;
-    this.index = -1;
-    this._ms = { track: 0, au: 0 };
   }
 
   /**
-   * Processes one frame; returns the tracker's frame object with `index` and `aus` (or null).
+   * Processes one frame: the tracker's frame object with `aus` (or null) and `ms` filled in.
    * @param {Uint8Array|Uint8ClampedArray|ImageData} pixels RGBA (width*height*4) or gray (width*height) bytes
    * @param {number} width
    * @param {number} height
    * @param {number} [timeMs] the frame's timestamp (ms; the AU filter needs increasing times)
-   * @returns {Promise<PipelineFrame>} the same object every call: copy what you keep
+   * @returns {Promise<import('./aumotionFrame.js').AumotionFrame>} the same object every call: copy what you keep
    */
   async process(pixels, width, height, timeMs = 0) {
     const t0 = performance.now();
     const frame = this.tracker.process(pixels, width, height, timeMs);
     const t1 = performance.now();
-    frame.index = ++this.index;
     frame.aus = null;
-    frame.ms = this._ms;
     if (frame.face && this.regressor) {
       const crop = this.tracker.crop(this.regressor.size ?? AU_INPUT_SIZE);
       if (crop) frame.aus = await this.regressor.run(crop);
-      if (frame.aus && this.smoother) frame.aus = this.smoother.filter(frame.aus, timeMs / 1000);
+      if (frame.aus && this.smoother) frame.aus = this.smoother.filter(frame.aus, timeMs);
     } else {
       this.smoother?.reset(); // a face that comes back starts without stale history
     }
-    this._ms.track = t1 - t0;
-    this._ms.au = performance.now() - t1;
+    frame.ms.track = t1 - t0;
+    frame.ms.au = performance.now() - t1;
     return frame;
   }
 
@@ -71,7 +57,6 @@ export class Aumotion {
   reset() {
     this.tracker.reset();
     this.smoother?.reset();
-    this.index = -1;
   }
 
   /**
@@ -103,14 +88,3 @@ export async function createAumotion({ tracker = {}, au = {}, smoothing = {} } =
   }
   return new Aumotion(t.value, r.value, smoothing === false || au === false ? null : new AuSmoother(smoothing));
 }
-
-/**
- * The `aumotion track` JSON for a pipeline frame: tracker fields plus `aus` (24, rounded) or null.
- * @param {PipelineFrame} frame
- * @returns {import('./trackSchema.js').TrackFrame}
- */
-export function pipelineFrameToJSON(frame) {
-  return trackFrameJSON(frame.index, frame);
-}
-
-export { AU_NAMES };

@@ -1,6 +1,7 @@
 // RGBA bytes from anything a canvas can draw (VideoFrame, ImageBitmap, <video>, <img>, a mediabunny
 // VideoSample via its draw()), through one reused 2D canvas: an OffscreenCanvas in a worker, or a
 // <canvas> where OffscreenCanvas is missing.
+import { AumotionError } from './aumotionError.js';
 export class PixelReader {
   constructor() {
     this._ctx = null;
@@ -18,7 +19,7 @@ export class PixelReader {
     if (!this._ctx) {
       const canvas = typeof OffscreenCanvas !== 'undefined' ? new OffscreenCanvas(width, height) : Object.assign(document.createElement('canvas'), { width, height });
       this._ctx = canvas.getContext('2d', { willReadFrequently: true, alpha: false });
-      if (!this._ctx) throw new Error('aumotion: this browser cannot read video pixels (no 2D canvas)');
+      if (!this._ctx) throw new AumotionError('INTERNAL', 'this browser cannot read video pixels (no 2D canvas)');
     }
     const c = this._ctx.canvas;
     if (c.width !== width || c.height !== height) { c.width = width; c.height = height; }

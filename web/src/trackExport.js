@@ -4,13 +4,14 @@
 //   trackToJson(doc); trackToCsv(doc);
 import { AU_NAMES } from './auNames.js';
 import { TRACK_SCHEMA_VERSION } from './trackSchema.js';
+import { AumotionError } from './aumotionError.js';
 
 export { TRACK_SCHEMA_VERSION };
 
 /**
  * The track document: { schema, source: { file, width, height, fps, frames }, auNames, summary, frames }.
  * @param {{ file: string, width: number, height: number, fps: number }} source
- * @param {object[]} frames `pipelineFrameToJSON` frames
+ * @param {import('./trackSchema.js').TrackFrame[]} frames toTrackFrame() frames
  */
 export function trackDocument({ file, width, height, fps }, frames) {
   return {
@@ -26,18 +27,18 @@ export function trackToJson(doc) {
   return JSON.stringify(doc);
 }
 
-/** Parses and checks a track document (JSON text or object); throws a TypeError naming what is wrong. */
+/** Parses and checks a track document (JSON text or object); throws an AumotionError NOT_TRACK naming what is wrong. */
 export function parseTrackDocument(input) {
   let doc = input;
   if (typeof input === 'string') {
     try {
       doc = JSON.parse(input);
     } catch (err) {
-      throw new TypeError(`not a track JSON file (${err.message})`);
+      throw new AumotionError('NOT_TRACK', `not a track JSON file (${err.message})`);
     }
   }
-  if (!doc || doc.schema !== TRACK_SCHEMA_VERSION || !Array.isArray(doc.frames)) throw new TypeError(`not an aumotion track document (schema ${TRACK_SCHEMA_VERSION} with frames)`);
-  if (doc.auNames && doc.auNames.join() !== AU_NAMES.join()) throw new TypeError('the track document lists other action units than this version of aumotion');
+  if (!doc || doc.schema !== TRACK_SCHEMA_VERSION || !Array.isArray(doc.frames)) throw new AumotionError('NOT_TRACK', `not an aumotion track document (schema ${TRACK_SCHEMA_VERSION} with frames)`);
+  if (doc.auNames && doc.auNames.join() !== AU_NAMES.join()) throw new AumotionError('NOT_TRACK', 'the track document lists other action units than this version of aumotion');
   return doc;
 }
 

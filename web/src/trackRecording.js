@@ -2,22 +2,36 @@
 // 10-minute 30 fps clip is ~13 MB), instead of one JS object tree per frame. It turns back into
 // `aumotion track` frames (the JSON schema) one at a time, for the exporters.
 import { AU_COUNT, AU_NAMES } from './auNames.js';
-import { TRACK_SCHEMA_VERSION, trackFrameJSON } from './trackSchema.js';
+import { TRACK_SCHEMA_VERSION, toTrackFrame } from './trackSchema.js';
 
 const ROW = { face: 0, confidence: 1, box: 3, aus: 7, quaternion: 31, yawPitchRoll: 35, translation: 38, poseOk: 41, hasAus: 42, landmarks: 43 };
 const ROW_SIZE = ROW.landmarks + 136;
 
+/** The longest live take: an hour at 30 fps (~80 MB of rows), so a forgotten Record button cannot
+ * take the tab's memory; the element stops the take there and keeps it. */
+export const MAX_TAKE_FRAMES = 30 * 60 * 60;
+
 export class TrackRecording {
-  /** @param {{ file?: string, width: number, height: number, fps: number, frames?: number }} source */
-  constructor(source) {
+  /**
+   * @param {{ file?: string, width: number, height: number, fps: number, frames?: number }} source
+   * @param {{ maxFrames?: number }} [opts] push() refuses frames beyond `maxFrames`
+   */
+  constructor(source, { maxFrames = Infinity } = {}) {
     this.source = { ...source };
+    this.maxFrames = maxFrames;
     this.length = 0;
     this._rows = new Float32Array(ROW_SIZE * 256);
     this._times = new Float64Array(256); // ms; float32 would round an hour's times by up to 0.1 ms
   }
 
-  /** Appends one pipeline frame (the reused object from Aumotion.process). */
-  push(frame) {
+  /**
+   * Appends one frame (e.g. the reused object from Aumotion.process); false (nothing kept) when full.
+   * @param {import('./aumotionFrame.js').AumotionFrame} frame
+   * @param {number} [timeMs] the frame's time in the recording (default `frame.time`; a take counts from its first frame)
+   * @returns {boolean}
+   */
+  push(frame, timeMs = frame.time) {
+    if (this.length >= this.maxFrames) return false;
     if (this.length === this._times.length) {
       const rows = new Float32Array(this._rows.length * 2), times = new Float64Array(this._times.length * 2);
       rows.set(this._rows);
@@ -29,7 +43,7 @@ export class TrackRecording {
     r.fill(0);
     r[ROW.face] = frame.face ? 1 : 0;
     r[ROW.confidence] = frame.confidence;
-    this._times[this.length] = frame.time;
+    this._times[this.length] = timeMs;
     if (frame.face) {
       r.set(frame.box, ROW.box);
       r.set(frame.landmarks, ROW.landmarks);
@@ -40,13 +54,28 @@ export class TrackRecording {
       if (frame.aus) { r.set(frame.aus, ROW.aus); r[ROW.hasAus] = 1; }
     }
     this.length++;
+    return true;
+  }
+
+  /** Frame `i`'s time, ms. */
+  timeAt(i) { return this._times[i]; }
+
+  /** Bytes held (rows and times): what a long take costs. */
+  get byteLength() { return this._rows.byteLength + this._times.byteLength; }
+
+  /**
+   * What processVideo() and stopRecording() resolve: { cancelled: false, source, frames, seconds, curves }.
+   * @param {number} seconds the processing (video) or recording (take) time
+   */
+  result(seconds) {
+    return { cancelled: false, source: { ...this.source, frames: this.length }, frames: this.length, seconds, curves: this.curves() };
   }
 
   /** Frame `i` in the `aumotion track` JSON schema. */
   frame(i) {
     const r = this._rows.subarray(i * ROW_SIZE, (i + 1) * ROW_SIZE);
-    return trackFrameJSON(i, {
-      time: this._times[i], face: r[ROW.face] > 0, confidence: r[ROW.confidence],
+    return toTrackFrame({
+      index: i, time: this._times[i], face: r[ROW.face] > 0, confidence: r[ROW.confidence],
       box: r.subarray(ROW.box, ROW.box + 4), landmarks: r.subarray(ROW.landmarks, ROW.landmarks + 136),
       pose: { quaternion: r.subarray(ROW.quaternion, ROW.quaternion + 4), yawPitchRoll: r.subarray(ROW.yawPitchRoll, ROW.yawPitchRoll + 3), translation: r.subarray(ROW.translation, ROW.translation + 3), ok: r[ROW.poseOk] > 0 },
       aus: r[ROW.hasAus] > 0 ? r.subarray(ROW.aus, ROW.aus + AU_COUNT) : null,

@@ -47,7 +47,7 @@ avatar.addEventListener('frame', (e) => {
   drawLandmarks(f);
   if (!f.face) return status('No face in view: the avatar holds, then returns to neutral.');
   status(`Face (${f.mode}, confidence ${f.confidence.toFixed(2)})${avatar.calibration.calibrating ? ' — calibrating, hold still…' : ''}`);
-  if (f.pose) $('angles').textContent = f.pose.yawPitchRoll.map((v) => `${v.toFixed(0)}°`).join(' / ');
+  if (f.pose.ok) $('angles').textContent = Array.from(f.pose.yawPitchRoll, (v) => `${v.toFixed(0)}°`).join(' / ');
   if (f.aus) bars.update(f.aus);
 });
 
@@ -56,7 +56,7 @@ function drawLandmarks(f) {
   ctx.clearRect(0, 0, overlay.width, overlay.height);
   if (!f.face || !$('show-landmarks').checked) return;
   ctx.fillStyle = '#3cf06e';
-  for (const [x, y] of f.landmarks) ctx.fillRect(x - 1.5, y - 1.5, 3, 3);
+  for (let i = 0; i < f.landmarks.length; i += 2) ctx.fillRect(f.landmarks[i] - 1.5, f.landmarks[i + 1] - 1.5, 3, 3);
 }
 
 $('start').addEventListener('click', async () => {
@@ -73,10 +73,12 @@ $('start').addEventListener('click', async () => {
   $('start').disabled = true;
   $('stop').disabled = false;
   $('calibrate').disabled = false;
+  $('record').disabled = false;
 });
 
 $('stop').addEventListener('click', () => {
-  avatar.stopCamera();
+  avatar.stopCamera(); // a take being recorded ends and is kept (recordingstop)
+  $('record').disabled = true;
   camera.srcObject = null;
   ctx.clearRect(0, 0, overlay.width, overlay.height);
   $('start').disabled = false;
@@ -84,6 +86,35 @@ $('stop').addEventListener('click', () => {
   $('calibrate').disabled = true;
   status('Camera stopped.');
 });
+
+// ---- live takes: Record / Stop while the camera runs; the take downloads like a video's result --
+
+$('record').addEventListener('click', async () => {
+  if (avatar.take) return void avatar.stopRecording().catch(() => {}); // showTake() runs on recordingstop
+  showError('');
+  try {
+    await avatar.startRecording();
+  } catch {
+    return; // reported by the element
+  }
+  $('record').textContent = '■ Stop recording';
+  $('record').classList.add('recording');
+  status('Recording a take…');
+});
+avatar.addEventListener('recordingstop', (e) => {
+  $('record').textContent = '● Record';
+  $('record').classList.remove('recording');
+  showTake(e.detail);
+});
+
+function showTake({ frames, seconds }) {
+  const { curves, source } = avatar.recording;
+  const faces = curves.face.reduce((a, b) => a + b, 0);
+  $('result-text').textContent = `Take: ${frames} camera frames in ${seconds.toFixed(1)} s (${source.width}×${source.height}, ${source.fps.toFixed(1)} frames/s). Face in ${faces} frames${faces < frames ? `; ${frames - faces} without (marked grey: the avatar holds, then eases to neutral)` : ''}.`;
+  $('result').hidden = false;
+  timeline.show(curves);
+  status(`Take recorded: ${frames} frames. Download it below.`);
+}
 
 $('calibrate').addEventListener('click', async () => {
   try {

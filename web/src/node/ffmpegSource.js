@@ -2,17 +2,17 @@
 // Frames are streamed (one frame of memory at a time), so long videos stay bounded.
 import { spawn, spawnSync } from 'node:child_process';
 import { closeSync, openSync, readSync, statSync } from 'node:fs';
-import { MediaError, looksLikeMp4, looksLikeText } from '../mediaError.js';
+import { AumotionError } from '../aumotionError.js';
+import { looksLikeMp4, looksLikeText } from '../mediaSniff.js';
 
-export { MediaError };
 
 let ffmpegChecked = null;
-/** Throws a MediaError naming the missing tool when ffmpeg/ffprobe are not installed. */
+/** Throws an AumotionError (NO_FFMPEG) naming the missing tool when ffmpeg/ffprobe are not installed. */
 export function requireFfmpeg() {
   if (ffmpegChecked === null) {
     ffmpegChecked = ['ffmpeg', 'ffprobe'].every((tool) => spawnSync(tool, ['-version'], { stdio: 'ignore' }).status === 0);
   }
-  if (!ffmpegChecked) throw new MediaError('ffmpeg and ffprobe are needed to decode media: install ffmpeg (e.g. apt-get install ffmpeg)', 'NO_FFMPEG');
+  if (!ffmpegChecked) throw new AumotionError('NO_FFMPEG', 'ffmpeg and ffprobe are needed to decode media: install ffmpeg (e.g. apt-get install ffmpeg)');
 }
 
 /** Width, height, fps and frame count of the first video stream of `path`. */
@@ -22,9 +22,9 @@ export function probe(path) {
   try {
     size = statSync(path).size;
   } catch {
-    throw new MediaError(`${path}: no such file`, 'NOT_FOUND');
+    throw new AumotionError('NOT_FOUND', `${path}: no such file`);
   }
-  if (size === 0) throw new MediaError(`${path}: the file is empty`, 'EMPTY');
+  if (size === 0) throw new AumotionError('EMPTY', `${path}: the file is empty`);
   const r = spawnSync('ffprobe', ['-v', 'error', '-select_streams', 'v:0', '-show_entries',
     'stream=width,height,avg_frame_rate,r_frame_rate,nb_frames,codec_name:format=duration,format_name', '-of', 'json', path], { encoding: 'utf8' });
   let info;
@@ -35,7 +35,7 @@ export function probe(path) {
   }
   const stream = info.streams?.[0];
   if (r.status !== 0 || !info.format) throw unreadable(path, r.stderr);
-  if (!stream || !stream.width) throw new MediaError(`${path}: the file has no video track`, 'NO_VIDEO');
+  if (!stream || !stream.width) throw new AumotionError('NO_VIDEO', `${path}: the file has no video track`);
   const fps = ratio(stream.avg_frame_rate) || ratio(stream.r_frame_rate) || 0;
   const isImage = /image2|png_pipe|jpeg_pipe|webp_pipe|bmp_pipe|tiff_pipe|gif/.test(info.format.format_name ?? '') && !(Number(stream.nb_frames) > 1);
   const duration = Number(info.format.duration) || 0;
@@ -54,16 +54,16 @@ function head(path, n = 512) {
   }
 }
 
-/** A MediaError for a file ffprobe cannot open: text, a truncated MP4/MOV, or ffprobe's reason. */
+/** An AumotionError for a file ffprobe cannot open: text, a truncated MP4/MOV, or ffprobe's reason. */
 function unreadable(path, stderr) {
   let bytes = Buffer.alloc(0);
   try { bytes = head(path); } catch { /* unreadable: ffprobe's reason below */ }
   const reason = ffmpegReason(stderr);
   if (looksLikeMp4(bytes) && /moov atom not found/i.test(stderr)) {
-    return new MediaError(`${path}: the MP4/MOV file is truncated or incomplete: its index (the moov atom) is missing, e.g. because the recording or the download was interrupted`, 'TRUNCATED');
+    return new AumotionError('TRUNCATED', `${path}: the MP4/MOV file is truncated or incomplete: its index (the moov atom) is missing, e.g. because the recording or the download was interrupted`);
   }
-  if (looksLikeText(bytes)) return new MediaError(`${path}: not a readable image or video: the file contains text`, 'NOT_MEDIA');
-  return new MediaError(`${path}: not a readable image or video (${reason || 'unknown format'})`, 'NOT_MEDIA');
+  if (looksLikeText(bytes)) return new AumotionError('NOT_MEDIA', `${path}: not a readable image or video: the file contains text`);
+  return new AumotionError('NOT_MEDIA', `${path}: not a readable image or video (${reason || 'unknown format'})`);
 }
 
 /** ffmpeg's first error line without the "[h264 @ 0x55...] " context prefix. */
@@ -84,7 +84,7 @@ function firstLine(s) {
 
 /**
  * Async iterator over RGBA frames: { index, time (ms), data (Uint8Array, reused), width, height }.
- * Throws MediaError if ffmpeg fails (corrupt data, unsupported codec) before the end.
+ * Throws an AumotionError (TRUNCATED, DECODE) if ffmpeg fails (corrupt data, unsupported codec) before the end.
  */
 export async function* decodeFrames(path, info = probe(path)) {
   const { width, height } = info;
@@ -120,7 +120,7 @@ export async function* decodeFrames(path, info = probe(path)) {
   // container's count with decode errors is a corrupt one. Either way no partial track is returned.
   const short = info.frames > 0 && index < info.frames;
   const frames = index ? `only ${index} of its ${info.frames} frames could be decoded` : 'not one of its frames could be decoded';
-  if (short && /partial file/i.test(stderr)) throw new MediaError(`${path}: the video is truncated (the file ends early): ${frames}`, 'TRUNCATED');
-  if (short && reason) throw new MediaError(`${path}: the video is corrupt: ${frames} (${reason})`, 'DECODE');
-  if (index === 0) throw new MediaError(`${path}: cannot decode${reason ? ` (${reason})` : ': no frames could be decoded'}`, 'DECODE');
+  if (short && /partial file/i.test(stderr)) throw new AumotionError('TRUNCATED', `${path}: the video is truncated (the file ends early): ${frames}`);
+  if (short && reason) throw new AumotionError('DECODE', `${path}: the video is corrupt: ${frames} (${reason})`);
+  if (index === 0) throw new AumotionError('DECODE', `${path}: cannot decode${reason ? ` (${reason})` : ': no frames could be decoded'}`);
 }

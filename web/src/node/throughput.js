@@ -6,7 +6,8 @@
 import { spawnSync } from 'node:child_process';
 import { basename } from 'node:path';
 import { createAumotion } from '../pipeline.js';
-import { MediaError, probe } from './ffmpegSource.js';
+import { AumotionError } from '../aumotionError.js';
+import { probe } from './ffmpegSource.js';
 
 export const BENCH_WIDTH = 640, BENCH_HEIGHT = 480;
 
@@ -22,7 +23,7 @@ export function loadClip(path, { width = BENCH_WIDTH, height = BENCH_HEIGHT, max
   const size = width * height * 4;
   const frames = [];
   for (let off = 0; r.stdout && off + size <= r.stdout.length; off += size) frames.push(new Uint8Array(r.stdout.buffer, r.stdout.byteOffset + off, size));
-  if (!frames.length) throw new MediaError(`${path}: cannot decode (${String(r.stderr ?? '').trim().split('\n')[0] || `ffmpeg exit ${r.status}`})`, 'DECODE');
+  if (!frames.length) throw new AumotionError('DECODE', `${path}: cannot decode (${String(r.stderr ?? '').trim().split('\n')[0] || `ffmpeg exit ${r.status}`})`);
   return { name: basename(path), frames, width, height, fps: info.fps || 30 };
 }
 

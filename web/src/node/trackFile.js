@@ -1,5 +1,5 @@
 // Runs the pipeline over one image or video file and builds the `aumotion track` document.
-import { pipelineFrameToJSON } from '../pipeline.js';
+import { toTrackFrame } from '../trackSchema.js';
 import { TRACK_SCHEMA_VERSION, trackDocument } from '../trackExport.js';
 import { decodeFrames, probe } from './ffmpegSource.js';
 
@@ -15,7 +15,7 @@ export async function trackFile(pipeline, path, { onProgress } = {}) {
   pipeline.reset(); // each input on its own: no state carried from the previous file
   const frames = [];
   for await (const f of decodeFrames(path, info)) {
-    frames.push(pipelineFrameToJSON(await pipeline.process(f.data, f.width, f.height, f.time)));
+    frames.push(toTrackFrame(await pipeline.process(f.data, f.width, f.height, f.time)));
     onProgress?.(f.index + 1, info.frames);
   }
   return trackDocument({ file: path.split(/[\\/]/).pop(), width: info.width, height: info.height, fps: info.fps }, frames);

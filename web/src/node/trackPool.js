@@ -3,11 +3,12 @@
 // so the result does not depend on the number of jobs or on which worker took the file.
 //
 //   await trackFiles(paths, { jobs: 4, csv: true, onDone: (i, r) => ..., onProgress: (i, done, total) => ... });
-//   // r: { json, csv? (strings), frames, framesWithFace } or { error: { message, code } }
+//   // r: { json, csv? (strings), frames, framesWithFace } or { error: { code, message } } (toErrorData)
 import { Worker, isMainThread, parentPort, workerData } from 'node:worker_threads';
 import { createAumotion } from '../pipeline.js';
 import { trackToCsv, trackToJson } from '../trackExport.js';
 import { trackFile } from './trackFile.js';
+import { AumotionError, toErrorData } from '../aumotionError.js';
 
 const PIPELINE_OPTIONS = { au: { threads: 1 } }; // one core per job
 
@@ -16,7 +17,7 @@ async function trackOne(pipeline, path, csv, onProgress) {
     const doc = await trackFile(pipeline, path, { onProgress });
     return { json: trackToJson(doc), ...(csv ? { csv: trackToCsv(doc) } : {}), frames: doc.frames.length, framesWithFace: doc.summary.framesWithFace };
   } catch (err) {
-    return { error: { message: err.message, code: err.code } };
+    return { error: toErrorData(err) }; // crosses the worker_threads boundary by code
   }
 }
 
@@ -61,7 +62,7 @@ export async function trackFiles(inputs, { jobs = 1, csv = false, onDone, onProg
       }
     });
     worker.on('error', (err) => {
-      if (!ready) return reject(new Error(`a tracking worker failed to start: ${err.message}`));
+      if (!ready) return reject(new AumotionError('WORKER', `a tracking worker failed to start: ${err.message}`));
       if (current >= 0) onDone(current, { error: { message: `${inputs[current]}: ${err.message}`, code: 'WORKER' } });
       current = -1;
       resolve(next < inputs.length ? startWorker() : undefined); // a fresh worker for the rest

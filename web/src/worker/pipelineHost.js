@@ -8,16 +8,20 @@
 // a compact TrackRecording; downloads are built here from it, so big data never crosses threads twice.
 import { createAumotion } from '../pipeline.js';
 import { PixelReader } from '../pixelReader.js';
-import { TrackRecording } from '../trackRecording.js';
+import { MAX_TAKE_FRAMES, TrackRecording } from '../trackRecording.js';
 import { openVideoFile } from '../videoFileSource.js';
 import { exportAnimationGlb } from '../animationExporter.js';
 import { trackToCsv } from '../trackExport.js';
+import { copyFrame } from '../aumotionFrame.js';
+import { AuCalibration } from '../auCalibration.js';
+import { AumotionError, toErrorData } from '../aumotionError.js';
 
 /** @param {(message: object, transfer?: Transferable[]) => void} post */
 export function createPipelineHost(post) {
   let pipeline = null;
   const reader = new PixelReader();
-  let recording = null;
+  let recording = null; // the last finished video or take: what download() makes files of
+  let take = null; // the live take being recorded: { rec, firstTime, started }
   const cancelled = new Set();
   let running = null; // the id of the video being processed
 
@@ -31,10 +35,35 @@ export function createPipelineHost(post) {
       try {
         const w = image.displayWidth ?? image.width, h = image.displayHeight ?? image.height;
         const pixels = reader.read(image, w, h);
-        return summarize(await pipeline.process(pixels.data, w, h, time), w, h);
+        const frame = await pipeline.process(pixels.data, w, h, time);
+        if (take) keepInTake(frame, w, h);
+        return copyFrame(frame);
       } finally {
         image.close?.();
       }
+    },
+
+    /**
+     * A live take: `start` records every processed camera frame from now on (times from its first
+     * frame, so the take starts at 0), with the AUs as the avatar shows them (`calibration`: the
+     * user's { baseline, gain } at the start); `stop` ends it, makes it the one to download, and
+     * resolves what processVideo() does (source.fps: the frames' mean rate).
+     */
+    take({ action, name = 'camera take', calibration }) {
+      if (action === 'start') {
+        if (take) throw new AumotionError('BUSY', 'a take is already being recorded');
+        take = { rec: new TrackRecording({ file: name, width: 0, height: 0, fps: 0 }, { maxFrames: MAX_TAKE_FRAMES }),
+          calibration: new AuCalibration(calibration ?? {}), firstTime: null, started: performance.now() };
+        return { maxFrames: MAX_TAKE_FRAMES };
+      }
+      if (action !== 'stop') throw new AumotionError('BAD_ARGUMENT', `unknown take action "${action}"`);
+      if (!take) throw new AumotionError('NO_RESULT', 'no take is being recorded');
+      const { rec, started } = take;
+      take = null;
+      const n = rec.length, span = n > 1 ? rec.timeAt(n - 1) / 1000 : 0;
+      rec.source.fps = span > 0 ? (n - 1) / span : 0;
+      recording = rec;
+      return rec.result((performance.now() - started) / 1000);
     },
 
     reset() { pipeline.reset(); },
@@ -56,8 +85,8 @@ export function createPipelineHost(post) {
             const pixels = reader.read(sample, video.width, video.height);
             const frame = await pipeline.process(pixels.data, video.width, video.height, time);
             rec.push(frame);
-            if (postFrames) post({ type: 'frame', id, frame: summarize(frame, video.width, video.height) });
-            else if (performance.now() - lastPost > 100) latest = summarize(frame, video.width, video.height);
+            if (postFrames) post({ type: 'frame', id, frame: copyFrame(frame) });
+            else if (performance.now() - lastPost > 100) latest = copyFrame(frame);
           } finally {
             sample.close();
           }
@@ -74,7 +103,7 @@ export function createPipelineHost(post) {
       }
       if (cancelled.delete(id)) return { cancelled: true, frames: rec.length };
       recording = rec;
-      return { cancelled: false, source: rec.source, frames: rec.length, seconds: (performance.now() - started) / 1000, curves: rec.curves() };
+      return rec.result((performance.now() - started) / 1000);
     },
 
     cancel({ target }) { if (target === running) cancelled.add(target); }, // a late cancel is a no-op
@@ -83,6 +112,7 @@ export function createPipelineHost(post) {
       await pipeline.dispose();
       pipeline = null;
       recording = null;
+      take = null;
     },
 
     /**
@@ -91,7 +121,7 @@ export function createPipelineHost(post) {
      * 'meshopt', see gltfPackaging.js); 'frames': JSON frames.
      */
     async download({ format, avatar, mirror = false, compress = 'none' }) {
-      if (!recording) throw new Error('aumotion: no processed video yet');
+      if (!recording) throw new AumotionError('NO_RESULT', 'no video has been processed and no take recorded yet');
       if (format === 'json') return new Blob([...recording.jsonChunks()], { type: 'application/json' });
       if (format === 'csv') return new Blob([trackToCsv({ frames: recording.frames() })], { type: 'text/csv' });
       if (format === 'glb') {
@@ -99,32 +129,32 @@ export function createPipelineHost(post) {
         return new Blob([glb], { type: 'model/gltf-binary' });
       }
       if (format === 'frames') return Array.from(recording.frames());
-      throw new Error(`aumotion: unknown download format "${format}"`);
+      throw new AumotionError('BAD_ARGUMENT', `unknown download format "${format}"`);
     },
   };
 
-  /** What the page needs of a frame: the JSON schema frame (with `aus`), plus per-stage ms. */
-  function summarize(frame, width, height) {
-    return {
-      index: frame.index, time: frame.time, face: frame.face, mode: frame.mode, confidence: frame.confidence,
-      box: frame.face ? Array.from(frame.box) : null,
-      landmarks: frame.face ? Float32Array.from(frame.landmarks) : null,
-      aus: frame.aus ? Float32Array.from(frame.aus) : null,
-      pose: frame.face && frame.pose.ok ? { quaternion: Array.from(frame.pose.quaternion), yawPitchRoll: Array.from(frame.pose.yawPitchRoll), translation: Array.from(frame.pose.translation), ok: true } : null,
-      ms: { ...frame.ms }, width, height,
-    };
+  /** A camera frame into the live take (the frame size and times come from the first frame). */
+  function keepInTake(frame, width, height) {
+    if (take.firstTime === null) {
+      take.firstTime = frame.time;
+      Object.assign(take.rec.source, { width, height });
+    }
+    const raw = frame.aus;
+    frame.aus = take.calibration.apply(raw);
+    take.rec.push(frame, frame.time - take.firstTime); // false past MAX_TAKE_FRAMES: the element stops the take there
+    frame.aus = raw; // the reply carries the model's AUs: the page calibrates them itself
   }
 
   return async function dispatch(data) {
     const { id, type } = data;
     const handler = handlers[type];
     try {
-      if (!handler) throw new Error(`aumotion worker: unknown request "${type}"`);
-      if (type !== 'init' && !pipeline) throw new Error('aumotion worker: not initialised');
+      if (!handler) throw new AumotionError('INTERNAL', `the worker got an unknown request "${type}"`);
+      if (type !== 'init' && !pipeline) throw new AumotionError(type === 'dispose' ? 'DISPOSED' : 'INTERNAL', 'the worker\'s pipeline is not initialised');
       const result = await handler(data);
       post({ id, ok: true, result }, transferables(result));
     } catch (err) {
-      post({ id, ok: false, error: { message: err.message, code: err.code ?? null, name: err.name } });
+      post({ id, ok: false, error: toErrorData(err) }); // by code: the page rebuilds the same AumotionError
     }
   };
 }

@@ -1,15 +1,5 @@
-// Errors about the user's media (a video or image file, a camera), with a stable `code` that the
-// page, the widget and the CLI turn into a message. Codes:
-//   NOT_FOUND, EMPTY, NOT_MEDIA (not a video/image, or corrupt headers), NO_VIDEO (no video track),
-//   CODEC (a codec this browser cannot decode), DECODE (data corrupt mid-stream), TRUNCATED (the
-//   file ends before the frames its header describes), NO_FFMPEG (Node), TOO_LARGE, CANCELLED.
-export class MediaError extends Error {
-  constructor(message, code) {
-    super(message);
-    this.name = 'MediaError';
-    this.code = code;
-  }
-}
+// What a file's first bytes say it is, for clear "not a video" / "truncated" errors (the browser's
+// and Node's decoders both report these cases only as a generic failure).
 
 /** Whether the first bytes of a file look like text (UTF-8 without control characters): "not a video". */
 export function looksLikeText(bytes) {

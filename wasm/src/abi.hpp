@@ -1,0 +1,105 @@
+// The data layout of the C ABI (capi.cpp), defined once. Everything a caller must agree on with
+// the core is here, as X-macro lists: the result array of au_tracker_result(), the out array of
+// au_solve_pose(), the option keys of au_tracker_set_option(), the `mode` values and the return
+// codes. capi.cpp writes through these definitions, and au_abi_json() reports them at run time, so
+// JavaScript (web/src/core.js coreAbi) and Python (models/au/tracker.py abi) read the layout from
+// the very binary they loaded instead of copying offsets. Native C++ callers include this header.
+//
+// Changing a list changes the ABI: bump kVersion (JS and Python refuse a version they do not know).
+// Offsets are not written anywhere: each field follows the previous one.
+#pragma once
+
+// au_tracker_result(): X(name, length in floats), in memory order.
+#define AU_RESULT_FIELDS(X)                                                    \
+  X(face, 1)              /* 1 = a face was found, 0 = none */                 \
+  X(mode, 1)              /* index into AU_MODES */                            \
+  X(confidence, 1)        /* 0..1 */                                           \
+  X(box, 4)               /* x, y, w, h of the landmarks, pixels */            \
+  X(landmarks, 136)       /* 68 x (x, y) interleaved, pixels, iBUG order */    \
+  X(quaternion, 4)        /* x, y, z, w (three.js convention, epnp.hpp) */     \
+  X(yawPitchRoll, 3)      /* degrees */                                        \
+  X(translation, 3)       /* millimetres, three.js camera frame */             \
+  X(reprojectionError, 1) /* RMS pixels */                                     \
+  X(poseOk, 1)            /* 1 = the pose was solved */
+
+// au_solve_pose()'s `out`: X(name, length in floats), in memory order.
+#define AU_POSE_FIELDS(X) X(quaternion, 4) X(yawPitchRoll, 3) X(translation, 3) X(reprojectionError, 1)
+
+// au_tracker_set_option() keys: X(name), numbered 0, 1, ... in this order (append only).
+#define AU_OPTIONS(X)     \
+  X(acquireThreshold)     \
+  X(keepThreshold)        \
+  X(minEyeDistance)       \
+  X(detectorMaxInputSide) \
+  X(detectorMinNeighbors) \
+  X(detectorScaleFactor)
+
+// The result's `mode`: X(name), numbered 0, 1, ... (aumotion::TrackMode).
+#define AU_MODES(X) X(none) X(detected) X(tracked)
+
+// Return codes of the int entry points: X(name, value). Negative = failure; the tracker's error
+// text (au_tracker_error) then says why.
+#define AU_ERRORS(X) X(ok, 0) X(args, -1) X(model, -2) X(notReady, -3) X(size, -4)
+
+namespace aumotion::abi {
+
+constexpr int kVersion = 1;
+constexpr int kMaxFrameSide = 8192;  // 8K frames; anything larger is rejected, not allocated
+
+constexpr int sumBefore(const int* lengths, int i) {
+  int offset = 0;
+  for (int k = 0; k < i; ++k) offset += lengths[k];
+  return offset;
+}
+
+enum class Result : int {
+#define AU_X(name, length) name,
+  AU_RESULT_FIELDS(AU_X)
+#undef AU_X
+  count
+};
+constexpr int kResultLengths[] = {
+#define AU_X(name, length) length,
+    AU_RESULT_FIELDS(AU_X)
+#undef AU_X
+};
+constexpr int offset(Result f) { return sumBefore(kResultLengths, int(f)); }
+constexpr int length(Result f) { return kResultLengths[int(f)]; }
+constexpr int kResultSize = offset(Result::count);
+
+enum class Pose : int {
+#define AU_X(name, length) name,
+  AU_POSE_FIELDS(AU_X)
+#undef AU_X
+  count
+};
+constexpr int kPoseLengths[] = {
+#define AU_X(name, length) length,
+    AU_POSE_FIELDS(AU_X)
+#undef AU_X
+};
+constexpr int offset(Pose f) { return sumBefore(kPoseLengths, int(f)); }
+constexpr int length(Pose f) { return kPoseLengths[int(f)]; }
+constexpr int kPoseSize = offset(Pose::count);
+
+enum class Option : int {
+#define AU_X(name) name,
+  AU_OPTIONS(AU_X)
+#undef AU_X
+  count
+};
+
+enum class Mode : int {
+#define AU_X(name) name,
+  AU_MODES(AU_X)
+#undef AU_X
+  count
+};
+
+enum class Status : int {
+#define AU_X(name, value) name = value,
+  AU_ERRORS(AU_X)
+#undef AU_X
+};
+
+}  // namespace aumotion::abi
