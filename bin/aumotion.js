@@ -20,9 +20,12 @@ const HELP = {
   recursive, sorted by name): -o DIR/ gets DIR/<basename>.json each.
   --csv      also write a CSV table beside each JSON (out.json -> out.csv, DIR/<basename>.csv)
   --jobs N   inputs tracked in parallel, one worker thread each (default: the cores, at most the inputs)`,
-  export: `aumotion export <video|track.json> -o out.glb [--avatar avatar.glb] [--mirror] [--compress meshopt]
+  export: `aumotion export <video|track.json> -o out.glb|out.vrma [--avatar avatar.glb] [--mirror] [--compress meshopt]
   Tracks the video (or reads an \`aumotion track\` JSON) and writes the avatar with one glTF
   animation: morph-target weights and head rotation, one key per video frame.
+  -o out.vrma    a VRM Animation instead (VRMC_vrm_animation), for VRM avatars: neck and head
+                 rotation and the VRM preset + ARKit-named expressions, one key per video frame;
+                 any VRM plays it, so it takes no --avatar
   --avatar FILE  a .glb with ARKit-style morph targets (default: the package's aumotion-head.glb)
   --mirror       the avatar as the subject's reflection (left and right swapped)
   --compress M   none (default: plain glTF, opens in Blender and every glTF tool) or meshopt
@@ -185,7 +188,8 @@ async function trackForExport(input) {
 
 async function exportGlb(args) {
   if (args.inputs.length !== 1) throw new UsageError('export needs one video (or track JSON)');
-  if (!args.out) throw new UsageError('export needs -o out.glb');
+  if (!args.out) throw new UsageError('export needs -o out.glb (or -o out.vrma)');
+  if (/\.vrma$/i.test(args.out)) return exportVrma(args);
   args.compress ??= 'none';
   if (!COMPRESSION.includes(args.compress)) throw new UsageError(`--compress takes ${COMPRESSION.join(' or ')}`);
   // Loaded lazily: gltf-transform and meshoptimizer are only needed here.
@@ -206,6 +210,21 @@ async function exportGlb(args) {
   const glb = await exportAnimationGlb({ avatar, frames: doc.frames, fps: doc.source?.fps, mirror: !!args.mirror, compress: args.compress });
   writeAtomic(args.out, glb);
   process.stderr.write(`${args.out}: ${doc.frames.length} frames (${doc.summary?.framesWithFace ?? '?'} with a face), ${(glb.length / 1e6).toFixed(2)} MB\n`);
+  return 0;
+}
+
+/** `export -o out.vrma`: a VRM Animation (vrmaExporter.js), for any VRM avatar. */
+async function exportVrma(args) {
+  if (args.avatar) throw new UsageError('a .vrma plays on any VRM avatar: it takes no --avatar (-o out.glb exports a glTF avatar)');
+  if (args.compress && args.compress !== 'none') throw new UsageError('a .vrma is not compressed: --compress is for a .glb');
+  const { exportAnimationVrma } = await import('../web/src/vrmaExporter.js');
+  const doc = await trackForExport(args.inputs[0]);
+  if (doc.frames.length && !doc.frames.some((f) => f.face)) {
+    throw new AumotionError('NO_FACE', `${args.inputs[0]}: no face was found in any of its ${doc.frames.length} frames, so there is nothing to animate (nothing written)`);
+  }
+  const vrma = await exportAnimationVrma({ frames: doc.frames, fps: doc.source?.fps, mirror: !!args.mirror });
+  writeAtomic(args.out, vrma);
+  process.stderr.write(`${args.out}: VRM Animation, ${doc.frames.length} frames (${doc.summary?.framesWithFace ?? '?'} with a face), ${(vrma.length / 1e6).toFixed(2)} MB\n`);
   return 0;
 }
 

@@ -1,5 +1,6 @@
 // The AU regressor in onnxruntime-web (Node): same outputs as the training framework on the same
-// inputs, sane outputs on real face crops, clear errors on bad input.
+// inputs, sane outputs on real face crops, a clear error on a crop of the wrong size. (Corrupt,
+// truncated and missing AU model files, with the tracker's: tracker-input.test.js.)
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFileSync, statSync } from 'node:fs';
@@ -73,10 +74,4 @@ test('AUs of a real face crop are finite, in 0..1, and the crop API checks its i
   tracker.reset();
   tracker.process(new Uint8Array(64 * 64 * 4), 64, 64);
   assert.equal(tracker.crop(AU_INPUT_SIZE), null, 'no crop without a face');
-});
-
-test('a corrupt AU model is a clear error', async () => {
-  const bytes = readFileSync(join(ROOT, 'models', 'au24.onnx'));
-  await assert.rejects(createAuRegressor({ model: bytes.subarray(0, 2000) }), /AU model cannot be loaded/);
-  await assert.rejects(createAuRegressor({ model: new TextEncoder().encode('hello') }), /AU model cannot be loaded/);
 });

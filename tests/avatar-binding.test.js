@@ -1,26 +1,35 @@
-// The avatar binding (web/src/avatarBinding.js), Node, no three.js: reading an avatar source with the
-// size limit (bytes, Blob, files on disk), sniffing, and bindAvatar on loader-independent
-// descriptions: the head node rule (skinned / unskinned / a head the format names, as a VRM
-// humanoid does), the pivot rule and the morph binding (Left/Right/split names, empty targets).
-// The rig and the exporter use this binding: tests/avatar-render.test.js, tests/export.test.js and
-// tests/hardening-api.test.js check that they give its results and its messages.
+// The avatar binding (web/src/avatarBinding.js), Node: reading an avatar source with the size
+// limit (bytes, Blob, files on disk), sniffing, and bindAvatar on loader-independent descriptions:
+// the head node rule (skinned / unskinned / a head the format names, as a VRM humanoid does), the
+// pivot rule and the morph binding (Left/Right/split names, empty targets). Bad avatars (not glTF,
+// no morph targets, truncated, over the size limit) through the rig (loadAvatar) and the exporter
+// (exportAnimationGlb), which read avatars through this binding: one error, code and message each,
+// the same from both, and a good avatar loads and exports afterwards.
+// Elsewhere: the rig's own load errors and the page's, tests/avatar-render.test.js; the exporter's,
+// tests/export.test.js; the CLI's, tests/cli.test.js; the page's #error, tests/page-media.test.js.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { mkdtempSync, rmSync, truncateSync, writeFileSync } from 'node:fs';
+import { mkdtempSync, readFileSync, rmSync, truncateSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { tinyGlb } from './helpers/gltf.js';
+import { samplePhoto } from './helpers/fixtures.js';
+import { loadAvatar } from '../web/src/avatarRig.js';
+import { exportAnimationGlb } from '../web/src/animationExporter.js';
 import { AU_NAMES } from '../web/src/auNames.js';
 import { AumotionError } from '../web/src/aumotionError.js';
 import { DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES, bindAvatar, readAvatarSource, sniffGltf, unreadableGltf } from '../web/src/avatarBinding.js';
 
-const fails = (code, message) => (e) => {
-  assert.ok(e instanceof AumotionError, `expected an AumotionError, got ${e}`);
-  assert.equal(e.code, code, e.message);
-  assert.match(e.message, message);
+/** An assert.throws/rejects validator: an AumotionError with `code` whose message matches `message` (`what`: the case, in failure messages). */
+const fails = (code, message, what) => (e) => {
+  const at = what ? `${what}: ` : '';
+  assert.ok(e instanceof AumotionError, `${at}expected an AumotionError, got ${e}`);
+  assert.equal(e.code, code, `${at}${e.message}`);
+  assert.match(e.message, message, what);
   return true;
 };
+const text = (s) => new TextEncoder().encode(s);
 
 test('readAvatarSource: bytes, Blob/File and files on disk, with the size limit before reading', async () => {
   const glb = await tinyGlb(['jawOpen']);
@@ -52,10 +61,9 @@ test('readAvatarSource: bytes, Blob/File and files on disk, with the size limit 
 });
 
 test('sniffGltf: GLB, glTF JSON, and one message per kind of wrong file', () => {
-  const text = (s) => new TextEncoder().encode(s);
   const glb = Uint8Array.from([0x67, 0x6c, 0x54, 0x46, 2, 0, 0, 0, 24, 0, 0, 0, ...new Array(12).fill(0)]);
-  assert.deepEqual(sniffGltf(glb), { format: 'glb', json: null });
-  assert.deepEqual(sniffGltf(text('\ufeff \n{"asset": {"version": "2.0"}}')), { format: 'gltf', json: { asset: { version: '2.0' } } });
+  assert.deepEqual(sniffGltf(glb), { format: 'glb', json: null, vrm: null });
+  assert.deepEqual(sniffGltf(text('\ufeff \n{"asset": {"version": "2.0"}}')), { format: 'gltf', json: { asset: { version: '2.0' } }, vrm: null });
   const notGltf = (what) => new RegExp(`^X is not a glTF 3D model \\(\\.glb or \\.gltf\\)${what}\\. Export the avatar as glTF 2\\.0`);
   const cases = [
     [new Uint8Array(0), notGltf(': it is empty')],
@@ -136,4 +144,45 @@ test('bindAvatar: morph sets to AUs (sides, split pairs, empty targets, expressi
   assert.throws(bind({ nodes, morphSets: [] }), fails('NO_MORPH_TARGETS', /^X has no morph targets \(blend shapes\), so its face cannot move\. aumotion needs ARKit/));
   assert.throws(bind({ nodes, morphSets: [{ names: ['smile'] }] }), fails('NO_MORPH_TARGETS', /^None of the avatar's 1 morph targets \("smile"\) is one aumotion can drive\./));
   assert.throws(bind({ nodes, morphSets: [{ names: ['jawOpen'], moves: () => false }] }), fails('NO_MORPH_TARGETS', /^X has morph targets named for facial expressions \(jawOpen\), but they do not move any vertex\.$/));
+});
+
+// ---- bad avatars through the rig and the exporter ---------------------------------------------
+
+const ONE_FRAME = [{ index: 0, time: 0, face: true, confidence: 1, box: [0, 0, 1, 1], landmarks: null, aus: new Array(24).fill(0.5), pose: { quaternion: [0, 0, 0, 1], yawPitchRoll: [0, 0, 0], translation: [0, 0, -500] } }];
+
+test('API: avatars that are not glTF, have no morph targets, are truncated or too large: loadAvatar and exportAnimationGlb, one message each', async () => {
+  const good = await tinyGlb(['jawOpen', 'eyeBlinkLeft']);
+  const noMorph = await tinyGlb();
+  const notGltf = (what) => new RegExp(`^The avatar file is not a glTF 3D model \\(\\.glb or \\.gltf\\)${what}\\. Export the avatar as glTF 2\\.0 with its blend shapes \\(morph targets\\)\\.$`);
+  const cases = [
+    ['text', text('this is not a 3D model'), 'NOT_GLTF', notGltf('')],
+    ['empty', new Uint8Array(0), 'NOT_GLTF', notGltf(': it is empty')],
+    ['JPEG', readFileSync(samplePhoto(1).path), 'NOT_GLTF', notGltf(': it looks like a JPEG image')],
+    ['no morph targets', noMorph, 'NO_MORPH_TARGETS', /^The avatar file has no morph targets \(blend shapes\), so its face cannot move\. aumotion needs ARKit blend-shape names such as eyeBlinkLeft, .+\.$/],
+    ['truncated', good.subarray(0, good.length >> 1), 'PARSE', new RegExp(`^The avatar file is a truncated GLB file: its header says ${good.length} bytes, but the file has only ${good.length >> 1}\\. Download or export it again\\.$`)],
+    ['GLB magic, 10 bytes', good.subarray(0, 10), 'PARSE', /^The avatar file is a truncated GLB file: it has only 10 bytes, less than a GLB header\. Download or export it again\.$/],
+    ['GLB magic, garbage', Uint8Array.from([0x67, 0x6c, 0x54, 0x46, 2, 0, 0, 0, 44, 0, 0, 0, ...new Array(32).fill(7)]), 'PARSE', /^The avatar file looks like a GLB file but could not be read: .+/],
+  ];
+  // The rig and the exporter read avatars through one binding (avatarBinding.js): the same error, code and message.
+  for (const [what, bytes, code, message] of cases) {
+    await assert.rejects(loadAvatar(bytes), fails(code, message, `loadAvatar: ${what}`));
+    await assert.rejects(exportAnimationGlb({ avatar: bytes, frames: ONE_FRAME, fps: 30 }), fails(code, message, `exportAnimationGlb: ${what}`));
+  }
+  // Over the size limit (a small maxBytes stands in for a huge file): refused before parsing.
+  const over100 = new RegExp(`^The avatar file is ${good.length} bytes; avatars are limited to 100 bytes\\.$`);
+  const namedOver100 = new RegExp(`^The avatar "big\\.glb" is ${good.length} bytes; avatars are limited to 100 bytes\\.$`);
+  for (const [what, source, message] of [['bytes', good, over100], ['Blob', new Blob([good]), over100], ['File', new File([good], 'big.glb'), namedOver100]]) {
+    await assert.rejects(loadAvatar(source, { maxBytes: 100 }), fails('TOO_LARGE', message, `loadAvatar TOO_LARGE: ${what}`));
+    await assert.rejects(exportAnimationGlb({ avatar: source, frames: ONE_FRAME, maxBytes: 100 }), fails('TOO_LARGE', message, `exportAnimationGlb TOO_LARGE: ${what}`));
+  }
+  // The default limit is the one MAX_AVATAR_BYTES (64 MB) for both, checked on the size before any byte is read.
+  const huge = { size: MAX_AVATAR_BYTES + 1024 * 1024, name: 'huge.glb', arrayBuffer: () => assert.fail('read a file over the limit') };
+  const hugeMessage = /^The avatar "huge\.glb" is 65\.0 MB; avatars are limited to 64\.0 MB\.$/;
+  await assert.rejects(loadAvatar(huge), fails('TOO_LARGE', hugeMessage, 'loadAvatar: default limit'));
+  await assert.rejects(exportAnimationGlb({ avatar: huge, frames: ONE_FRAME }), fails('TOO_LARGE', hugeMessage, 'exportAnimationGlb: default limit'));
+  // Usable afterwards: the good avatar loads and exports.
+  const rig = await loadAvatar(good);
+  assert.deepEqual(rig.supported, ['eyeBlinkLeft', 'jawOpen']);
+  const glb = await exportAnimationGlb({ avatar: good, frames: ONE_FRAME, fps: 30 });
+  assert.ok(glb.length > good.length);
 });

@@ -1,11 +1,22 @@
-// The `aumotion track` command: JSON contract, several inputs into a folder, exit codes.
+// The command line (bin/aumotion.js): `aumotion track`'s JSON contract, several inputs into a
+// folder, in parallel, CSV; `bench`; --help and usage errors (exit 2). Bad inputs exit 1 with one
+// line each (the file and the reason) and leave the other inputs written:
+//   track: zero-byte, text named .mp4, truncated MP4 (index missing; data cut; cut late), audio
+//   only, a missing file, MPEG-4 Part 2 (ffmpeg decodes it: written), no face (testsrc: written,
+//   with a note), a 1x1 image, an empty folder;
+//   export: a not-glTF, a folder, a no-morph-target, a truncated, an over-size and a missing avatar,
+//   a video without a face, a text file as the video.
+// Media files are made with ffmpeg from a sample photo (no ../shared needed). (The exporter and
+// more of `aumotion export`: export.test.js.)
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawnSync } from 'node:child_process';
-import { copyFileSync, mkdirSync, mkdtempSync, readdirSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
+import { copyFileSync, existsSync, mkdirSync, mkdtempSync, readdirSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { ROOT, SKIP_FFMPEG, samplePhoto, writeFaceClip } from './helpers/fixtures.js';
+import { ROOT, SKIP_FFMPEG, cutFile, ffmpeg, samplePhoto, writeFaceClip } from './helpers/fixtures.js';
+import { writeTestAvatars } from './helpers/gltf.js';
+import { MAX_AVATAR_BYTES } from '../web/src/avatarBinding.js';
 
 const CLI = join(ROOT, 'bin', 'aumotion.js');
 const run = (...args) => spawnSync(process.execPath, [CLI, ...args], { encoding: 'utf8', maxBuffer: 1 << 26 });
@@ -143,6 +154,116 @@ test('bench: frames/s and x real time, --json', { skip: SKIP_FFMPEG }, () => {
     assert.equal(table.status, 0, table.stderr);
     assert.match(table.stdout, /frames\/s\s+\d/);
     assert.match(table.stdout, /x real time\s+\d/);
+  } finally {
+    rmSync(dir, { recursive: true, force: true });
+  }
+});
+
+// ---- bad inputs: one line each, the other inputs still written -----------------------------------
+
+/** The stderr lines of a run, each checked to be one line naming `file`. */
+function lineFor(stderr, file) {
+  const lines = stderr.trim().split('\n').filter((l) => l.includes(file));
+  assert.equal(lines.length, 1, `one line for ${file}:\n${stderr}`);
+  return lines[0];
+}
+
+test('CLI track: bad inputs exit 1 with one line each (file and reason); the other inputs are still written', { skip: SKIP_FFMPEG, timeout: 240_000 }, () => {
+  const dir = mkdtempSync(join(tmpdir(), 'aumotion-cli-bad-track-'));
+  try {
+    const p = (name) => join(dir, name);
+    writeFaceClip(p('face.mp4'), { n: 10 });
+    writeFaceClip(p('face-faststart.mp4'), { n: 10, faststart: true });
+    writeFileSync(p('empty.mp4'), '');
+    writeFileSync(p('text.mp4'), 'this is a text file named like a video\n');
+    cutFile(p('face.mp4'), p('cut-index.mp4'), 0.3); // moov atom at the end: cut off
+    cutFile(p('face-faststart.mp4'), p('cut-data.mp4'), 0.3); // moov first: the frames are cut off
+    ffmpeg(['-f', 'lavfi', '-i', 'sine=frequency=440:duration=1', p('audio.mp4')]);
+    ffmpeg(['-f', 'lavfi', '-i', 'testsrc=size=320x240:rate=10:duration=1', '-pix_fmt', 'yuv420p', p('noface.mp4')]);
+    ffmpeg(['-i', p('face.mp4'), '-c:v', 'mpeg4', '-q:v', '3', p('mpeg4.mp4')]); // MPEG-4 Part 2: browsers refuse it, ffmpeg decodes it
+    ffmpeg(['-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', '1x1', '-i', 'pipe:0', '-frames:v', '1', p('one.png')], Buffer.alloc(4, 128));
+    const out = p('out') + '/';
+    const inputs = ['empty.mp4', 'text.mp4', 'cut-index.mp4', 'cut-data.mp4', 'audio.mp4', 'missing.mp4', 'noface.mp4', 'mpeg4.mp4', 'one.png', 'face.mp4'];
+    const t0 = performance.now();
+    const r = run('track', ...inputs.map(p), '-o', out);
+    const secs = (performance.now() - t0) / 1000;
+    assert.equal(r.status, 1, r.stderr);
+    const expected = {
+      'empty.mp4': /: the file is empty \[EMPTY\]$/,
+      'text.mp4': /: not a readable image or video: the file contains text \[NOT_MEDIA\]$/,
+      'cut-index.mp4': /: the MP4\/MOV file is truncated or incomplete: its index \(the moov atom\) is missing.* \[TRUNCATED\]$/,
+      'cut-data.mp4': /: the video is truncated \(the file ends early\): not one of its frames could be decoded \[TRUNCATED\]$/,
+      'audio.mp4': /: the file has no video track \[NO_VIDEO\]$/,
+      'missing.mp4': /: no such file \[NOT_FOUND\]$/,
+    };
+    for (const [file, reason] of Object.entries(expected)) {
+      const line = lineFor(r.stderr, file);
+      assert.ok(line.startsWith(`aumotion: ${p(file)}: `), line);
+      assert.match(line, reason);
+      assert.ok(!existsSync(join(out, file.replace('.mp4', '.json'))), `nothing written for ${file}`);
+    }
+    // Written: the MPEG-4 Part 2 clip (with its face), the no-face clip and the 1x1 image (with a note).
+    const doc = (name) => JSON.parse(readFileSync(join(out, `${name}.json`), 'utf8'));
+    assert.ok(doc('face').summary.framesWithFace >= 8, `face.mp4: ${doc('face').summary.framesWithFace} frames with a face`);
+    assert.equal(doc('mpeg4').frames.length, 10);
+    assert.ok(doc('mpeg4').summary.framesWithFace >= 8, 'the MPEG-4 Part 2 clip is tracked like the H.264 one');
+    assert.equal(doc('noface').frames.length, 10);
+    assert.equal(doc('noface').summary.framesWithFace, 0);
+    assert.match(lineFor(r.stderr, 'noface.mp4'), /note: no face was found in any of its 10 frames$/);
+    assert.deepEqual([doc('one').source.width, doc('one').source.height, doc('one').frames[0].face], [1, 1, false]);
+    assert.match(lineFor(r.stderr, 'one.png'), /note: no face was found in the image$/);
+    assert.equal(r.stderr.trim().split('\n').length, Object.keys(expected).length + 2, r.stderr);
+    console.log(`# CLI track, ${inputs.length} inputs: ${secs.toFixed(1)} s`);
+
+    // A truncated file whose first frames survive: refused too (no half track), with the counts.
+    writeFaceClip(p('long.mp4'), { n: 40, faststart: true });
+    cutFile(p('long.mp4'), p('cut-late.mp4'), 0.85);
+    const late = run('track', p('cut-late.mp4'), '-o', p('late.json'));
+    assert.equal(late.status, 1);
+    assert.match(late.stderr, /cut-late\.mp4: the video is truncated \(the file ends early\): only \d+ of its 40 frames could be decoded \[TRUNCATED\]$/m);
+    assert.ok(!existsSync(p('late.json')));
+  } finally {
+    rmSync(dir, { recursive: true, force: true });
+  }
+});
+
+test('CLI export: a bad avatar or a video without a face exits 1 with one line, nothing written; a good export afterwards works', { skip: SKIP_FFMPEG, timeout: 240_000 }, async () => {
+  const dir = mkdtempSync(join(tmpdir(), 'aumotion-cli-bad-export-'));
+  try {
+    const p = (name) => join(dir, name);
+    writeFaceClip(p('face.mp4'), { n: 6 });
+    ffmpeg(['-f', 'lavfi', '-i', 'testsrc=size=320x240:rate=10:duration=1', '-pix_fmt', 'yuv420p', p('noface.mp4')]);
+    writeFileSync(p('not-a-glb.txt'), 'a text file, not an avatar');
+    const good = await writeTestAvatars(dir, MAX_AVATAR_BYTES + 1024 * 1024); // huge.glb: just over the limit
+    mkdirSync(p('folder.glb'));
+    // The avatar binding's messages (the same as the rig's and the page's), after the path; the code last.
+    const cases = [
+      ['not-a-glb.txt', /: The avatar "not-a-glb\.txt" is not a glTF 3D model \(\.glb or \.gltf\)\. Export the avatar as glTF 2\.0 with its blend shapes \(morph targets\)\. \[NOT_GLTF\]$/],
+      ['folder.glb', /: The avatar "folder\.glb" is not a glTF 3D model \(\.glb or \.gltf\): it is a folder\. .+ \[NOT_GLTF\]$/],
+      ['no-morphs.glb', /: The avatar "no-morphs\.glb" has no morph targets \(blend shapes\), so its face cannot move\. .+ \[NO_MORPH_TARGETS\]$/],
+      ['truncated.glb', /: The avatar "truncated\.glb" is a truncated GLB file: its header says \d+ bytes, but the file has only \d+\. Download or export it again\. \[PARSE\]$/],
+      ['huge.glb', /: The avatar "huge\.glb" is 65\.0 MB; avatars are limited to 64\.0 MB\. \[TOO_LARGE\]$/],
+      ['nope.glb', /: The avatar "nope\.glb" could not be read \(no such file\)\. \[NOT_FOUND\]$/],
+    ];
+    for (const [avatar, pattern] of cases) {
+      const r = run('export', p('face.mp4'), '-o', p('out.glb'), '--avatar', p(avatar));
+      assert.equal(r.status, 1, `${avatar}: ${r.stderr}`);
+      assert.equal(r.stderr.trim().split('\n').length, 1, r.stderr);
+      assert.ok(r.stderr.startsWith(`aumotion: ${p(avatar)}: The avatar "${avatar}" `), r.stderr);
+      assert.match(r.stderr.trim(), pattern);
+      assert.ok(!existsSync(p('out.glb')), `nothing written for ${avatar}`);
+    }
+    const none = run('export', p('noface.mp4'), '-o', p('out.glb'));
+    assert.equal(none.status, 1);
+    assert.match(none.stderr.trim(), /^aumotion: .*noface\.mp4: no face was found in any of its 10 frames, so there is nothing to animate \(nothing written\) \[NO_FACE\]$/);
+    assert.ok(!existsSync(p('out.glb')));
+    const bad = run('export', p('not-a-glb.txt'), '-o', p('out.glb'));
+    assert.equal(bad.status, 1);
+    assert.match(bad.stderr.trim(), /^aumotion: .*not-a-glb\.txt: not a readable image or video: the file contains text \[NOT_MEDIA\]$/);
+    // A good export still works.
+    const ok = run('export', p('face.mp4'), '-o', p('out.glb'), '--avatar', p('own.glb'));
+    assert.equal(ok.status, 0, ok.stderr);
+    assert.ok(readFileSync(p('out.glb')).length > good.length);
   } finally {
     rmSync(dir, { recursive: true, force: true });
   }

@@ -79,7 +79,8 @@ test('the tarball is lean: runtime files, licences and model cards only', () => 
   const files = packed.files.map((f) => f.path);
   for (const need of ['package.json', 'README.md', 'CHANGELOG.md', 'LICENSE', 'web/src/index.js', 'web/src/element.js', 'web/src/worker/aumotionWorker.js',
     'types/web/src/index.d.ts', 'types/web/src/element.d.ts', 'wasm/dist/aumotion_core.js', 'wasm/dist/aumotion_core.wasm', 'models/sdm68.bin',
-    'models/face_detector.bin', 'models/au24.int8.onnx', 'models/MODEL_CARD_sdm68.md', 'models/MODEL_CARD_au24.md', 'models/third_party/README.md',
+    'models/face_detector.bin', 'models/face_detector.onnx', 'models/au24.int8.onnx', 'models/MODEL_CARD_sdm68.md', 'models/MODEL_CARD_au24.md',
+    'models/MODEL_CARD_detector.md', 'models/third_party/README.md',
     'public/avatars/aumotion-head.glb', 'public/avatars/LICENSE.md', 'bin/aumotion.js']) {
     assert.ok(files.includes(need), `${need} is in the tarball`);
   }
@@ -115,7 +116,8 @@ test('Node (ESM, no DOM): import "aumotion", track a real face; subpath exports 
     const aumotion = await createAumotion();
     const f = await aumotion.process(new Uint8Array(readFileSync(process.argv[2])), ${W}, ${H}, 0);
     const json = toTrackFrame(f);
-    const internals = ['pipelineFrameToJSON', 'frameToJSON', 'trackFrameJSON', 'OneEuroFilter', 'TrackRecording', 'MediaError', 'AvatarError'].filter((n) => n in (await import('aumotion')));
+    const root = await import('aumotion');
+    const internals = ['pipelineFrameToJSON', 'frameToJSON', 'trackFrameJSON', 'OneEuroFilter', 'TrackRecording', 'MediaError', 'AvatarError'].filter((n) => n in root);
     const avatar = await inspectAvatar();
     const glb = fileURLToPath(import.meta.resolve('aumotion/avatars/aumotion-head.glb'));
     const version = JSON.parse(readFileSync(fileURLToPath(import.meta.resolve('aumotion/package.json')), 'utf8')).version;
@@ -168,8 +170,10 @@ test('TypeScript: the declarations resolve and type a frame (moduleResolution bu
     // @ts-expect-error the filter's parameters are numbers
     await createAumotion({ smoothing: { minCutoff: 'fast' } });
 
-    const rig: AvatarRig = await loadAvatar('/avatar.glb', { mirror: true });
+    const rig = await loadAvatar('/avatar.glb', { mirror: true }); // an AvatarRig, or a VrmRig for a .vrm
     rig.apply(frame.aus, frame.pose);
+    const supported: string[] = rig.supported;
+    const gltfRig: boolean = rig instanceof AvatarRig;
     const el = document.querySelector('aumotion-avatar') as AumotionAvatarElement;
     el.addEventListener('frame', (e) => {
       const detail = (e as CustomEvent<AumotionFrameDetail>).detail;
@@ -187,7 +191,7 @@ test('TypeScript: the declarations resolve and type a frame (moduleResolution bu
     // @ts-expect-error not one of the documented codes
     const badCode: ErrorCode = 'OOPS';
     const err = new AumotionError(code, 'no face');
-    console.log(err.code, badCode);
+    console.log(err.code, badCode, supported, gltfRig);
     console.log(index, time, face, box, landmarks, aus, yaw, firstAu, wrong, blob, inWorker, glb);
   `);
   const base = { target: 'es2022', lib: ['es2022', 'dom', 'dom.iterable'], strict: true, noEmit: true, skipLibCheck: true, types: [] };
@@ -302,6 +306,7 @@ test('static folder: the installed package served as-is with an import map (no b
     'ktx-parse': `${nm}/ktx-parse/dist/ktx-parse.modern.js`,
     'meshoptimizer/decoder': `${nm}/meshoptimizer/meshopt_decoder.mjs`,
     'meshoptimizer/encoder': `${nm}/meshoptimizer/meshopt_encoder.js`,
+    '@pixiv/three-vrm': `${nm}/@pixiv/three-vrm/lib/three-vrm.module.js`, // loaded only for a .vrm avatar
   };
   for (const [name, path] of Object.entries(imports)) if (!name.endsWith('/')) assert.ok(existsSync(join(app, path)), `import map: ${name} -> ${path} exists`);
   writeFileSync(join(app, 'static.html'), `<!doctype html>

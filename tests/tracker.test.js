@@ -1,18 +1,15 @@
 // The face tracker (WASM core through the JS API) on photos that ship with npm packages and on
-// synthetic clips made from them with a known motion. Always runs: no ../shared needed.
+// synthetic clips made from them with a known motion; the core's ABI; memory over many frames.
+// Always runs: no ../shared needed. Bad input (frames, boxes, options, model files, the C API's
+// errors): tracker-input.test.js; losing and finding the face over a sequence, and the real clips:
+// tracker-tracking.test.js.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { readFileSync } from 'node:fs';
-import { join } from 'node:path';
 import { createFaceTracker, MAX_FRAME_SIDE } from '../web/src/faceTracker.js';
-import { AumotionError } from '../web/src/aumotionError.js';
-import { coreAbi, loadCore, readCString } from '../web/src/core.js';
-import { ROOT, samplePhoto, warpFrame, invertSim, applySim, nme } from './helpers/fixtures.js';
+import { coreAbi, loadCore } from '../web/src/core.js';
+import { samplePhoto, warpFrame, invertSim, applySim, nme } from './helpers/fixtures.js';
 
 const tracker = await createFaceTracker({ options: { detectorMaxInputSide: 960 } });
-
-/** An assert.throws/rejects validator: an AumotionError with `code` whose message matches `pattern`. */
-const coded = (code, pattern) => (e) => e instanceof AumotionError && e.code === code && pattern.test(e.message);
 
 function eyeDistance(lm) {
   return Math.hypot(lm[90] - lm[72], lm[91] - lm[73]);
@@ -101,54 +98,6 @@ test('reports no face on a blank frame and on noise', () => {
   assert.equal(tracker.process(noise, W, H, 1).face, false);
 });
 
-test('rejects frames of the wrong size with a clear error, and stays usable', () => {
-  assert.throws(() => tracker.process(new Uint8Array(10), 4, 4), coded('BAD_ARGUMENT', /neither RGBA nor gray/));
-  assert.throws(() => tracker.process(new Uint8Array(4), 0, 1), coded('BAD_ARGUMENT', /frame size/));
-  assert.throws(() => tracker.process(new Uint8Array(4), 9000, 1), coded('BAD_ARGUMENT', /frame size 9000x1 is not between 1x1 and 8192x8192/));
-  assert.throws(() => tracker.process('pixels', 1, 1), coded('BAD_ARGUMENT', /must be a Uint8Array/));
-  const frame = new Uint8Array(64 * 64);
-  assert.throws(() => tracker.fitBox(frame, 64, 64, [0, 0, 1e22, 1e22]), coded('BAD_ARGUMENT', /box must be finite, 4 px to 4x the frame/));
-  assert.throws(() => tracker.fitBox(frame, 64, 64, [NaN, 0, 20, 20]), coded('BAD_ARGUMENT', /box must be/));
-  assert.throws(() => tracker.fitBox(frame, 64, 64, [5000, 5000, 20, 20]), coded('BAD_ARGUMENT', /centred near the frame/));
-  assert.throws(() => tracker.fitBox(frame, 64, 64, [1, 2]), coded('BAD_ARGUMENT', /fitBox needs a box/));
-  assert.throws(() => tracker.setOptions({ frobnicate: 1 }), coded('BAD_OPTION', /unknown tracker option "frobnicate"/));
-  assert.throws(() => tracker.setOptions({ toString: 1 }), coded('BAD_OPTION', /unknown tracker option "toString"/));
-  assert.throws(() => tracker.setOptions({ detectorMinNeighbors: 99 }), coded('BAD_OPTION', /bad value 99 for detectorMinNeighbors: detectorMinNeighbors must be 0 to 50/));
-  assert.throws(() => tracker.setIntrinsics({ fx: 0, fy: 500, cx: 320, cy: 240 }), coded('BAD_ARGUMENT', /bad intrinsics fx=0 .*: intrinsics need finite fx > 0/));
-  assert.throws(() => tracker.setIntrinsics({ fx: 500, fy: 500, cx: NaN, cy: 240 }), coded('BAD_ARGUMENT', /bad intrinsics/));
-  const one = tracker.process(new Uint8Array(4), 1, 1);
-  assert.equal(one.face, false);
-  const img = samplePhoto(6);
-  tracker.reset();
-  assert.ok(tracker.process(img.data, img.width, img.height).face, 'still tracks after bad calls');
-});
-
-test('a truncated or corrupt model is a clear error, not a crash', async () => {
-  const good = readFileSync(join(ROOT, 'models', 'sdm68.bin'));
-  const cases = [
-    [new Uint8Array(0), /empty|truncated|size/],
-    [good.subarray(0, 1000), /checksum|truncated/],
-    [Uint8Array.from(good, (v, i) => (i === 5000 ? v ^ 0xff : v)), /checksum/],
-    [new TextEncoder().encode('not a model at all, just text'), /magic/],
-  ];
-  for (const [bytes, pattern] of cases) {
-    await assert.rejects(createFaceTracker({ sdmModel: bytes }), coded('MODEL', pattern), String(pattern));
-  }
-  const det = readFileSync(join(ROOT, 'models', 'face_detector.bin'));
-  await assert.rejects(createFaceTracker({ faceDetector: det.subarray(0, det.length - 7) }), coded('MODEL', /face detector|checksum|truncated|size/i));
-  await assert.rejects(createFaceTracker({ sdmModel: join(ROOT, 'no', 'such', 'sdm.bin') }), coded('FETCH', /cannot read the SDM landmark model at .*sdm\.bin: ENOENT/));
-});
-
-test('a disposed tracker says so (DISPOSED), and dispose twice is harmless', async () => {
-  const t = await createFaceTracker();
-  t.dispose();
-  t.dispose();
-  assert.throws(() => t.process(new Uint8Array(4), 1, 1), coded('DISPOSED', /the tracker was disposed/));
-  assert.throws(() => t.fitBox(new Uint8Array(4), 1, 1, [0, 0, 4, 4]), coded('DISPOSED', /the tracker was disposed/));
-  assert.throws(() => t.setOptions({ keepThreshold: 0.5 }), coded('DISPOSED', /the tracker was disposed/));
-  assert.equal(t.crop(64), null);
-});
-
 // The ABI is defined once (wasm/src/abi.hpp) and reported by the core (au_abi_json): the tracker
 // reads its offsets, option keys and modes from there. The description must be the layout the core
 // really writes, so it is checked against a real frame, field by field.
@@ -204,83 +153,6 @@ test('the core reports its ABI, and it is the layout the core writes and the tra
   for (let i = 0; i < 3; i++) assert.ok(Math.abs(pose.yawPitchRoll[i] - f.pose.yawPitchRoll[i]) < 1e-3, `yaw/pitch/roll ${pose.yawPitchRoll} vs ${f.pose.yawPitchRoll}`);
   assert.ok(Math.abs(Math.hypot(...pose.quaternion) - 1) < 1e-4 && pose.translation[2] < 0 && pose.reprojectionError > 0);
 });
-
-// Every failing call of the C API leaves a specific reason in au_tracker_error, never a stale or
-// empty one: each case below fails differently from the one before it.
-test('every failure of the C API sets a specific error message (fit_box included)', async () => {
-  const core = await loadCore();
-  const { status } = coreAbi(core);
-  const error = (h) => readCString(core, core._au_tracker_error(h));
-  const h = tracker._h;
-  const W = 64, H = 48;
-  assert.ok(core._au_tracker_frame_buffer(h, W, H, 4));
-  const expectFail = (what, rc, code, pattern) => {
-    assert.equal(rc, code, `${what}: return code`);
-    const message = error(h);
-    assert.match(message, pattern, `${what}: "${message}"`);
-    core._au_tracker_set_option(h, 9999, 0); // a different failure in between, so a stale message shows
-    assert.match(error(h), /unknown tracker option key 9999/);
-  };
-  // fit_box: each failure path, bad box, bad channels, a frame bigger than the buffer, bad sizes.
-  expectFail('fit_box, huge box', core._au_tracker_fit_box(h, W, H, 4, 0, 0, 1e22, 1e22, 1), status.args, /^box must be finite, 4 px to 4x the frame in size, and centred near the frame$/);
-  expectFail('fit_box, channels', core._au_tracker_fit_box(h, W, H, 3, 0, 0, 20, 20, 1), status.size, /^channels must be 1 \(gray\) or 4 \(RGBA\), not 3$/);
-  expectFail('fit_box, frame > buffer', core._au_tracker_fit_box(h, 4096, 4096, 4, 0, 0, 20, 20, 1), status.size, /^a 4096x4096 frame of 4 channels needs 67108864 bytes, but the frame buffer holds \d+/);
-  expectFail('fit_box, 0x0', core._au_tracker_fit_box(h, 0, 0, 4, 0, 0, 20, 20, 1), status.size, /^frame size 0x0 is not between 1x1 and 8192x8192$/);
-  expectFail('fit_box, 9000 wide', core._au_tracker_fit_box(h, 9000, 10, 1, 0, 0, 20, 20, 0), status.size, /^frame size 9000x10 is not between/);
-  // The other entry points.
-  expectFail('process, frame > buffer', core._au_tracker_process(h, 4096, 4096, 1), status.size, /^a 4096x4096 frame of 1 channels needs 16777216 bytes/);
-  expectFail('process, channels', core._au_tracker_process(h, W, H, 2), status.size, /^channels must be 1 \(gray\) or 4 \(RGBA\), not 2$/);
-  expectFail('set_option, NaN', core._au_tracker_set_option(h, coreAbi(core).options.keepThreshold, NaN), status.args, /^tracker option values must be finite numbers$/);
-  expectFail('set_option, scale factor', core._au_tracker_set_option(h, coreAbi(core).options.detectorScaleFactor, 3), status.args, /^detectorScaleFactor must be over 1 and at most 2$/);
-  expectFail('set_intrinsics', core._au_tracker_set_intrinsics(h, -1, 500, 320, 240), status.args, /^intrinsics need finite fx > 0, fy > 0, cx and cy \(pixels\)$/);
-  expectFail('frame_buffer, 0 wide', core._au_tracker_frame_buffer(h, 0, 10, 4), 0, /^frame size 0x10 is not between/);
-  expectFail('frame_buffer, channels', core._au_tracker_frame_buffer(h, 10, 10, 3), 0, /^channels must be 1/);
-  const blank = new Uint8Array(W * H * 4).fill(128);
-  tracker.process(blank, W, H); // no face
-  expectFail('crop, no face', core._au_tracker_crop(h, W, H, 4, 64), 0, /^no face in the last frame to crop$/);
-  const img = samplePhoto(6);
-  tracker.reset();
-  assert.ok(tracker.process(img.data, img.width, img.height).face);
-  expectFail('crop, size', core._au_tracker_crop(h, img.width, img.height, 4, 4), 0, /^crop size 4 is not 16 to 512$/);
-  expectFail('crop, channels', core._au_tracker_crop(h, img.width, img.height, 3, 64), 0, /^channels must be 1/);
-  // A tracker without models.
-  const bare = core._au_tracker_create();
-  try {
-    assert.ok(core._au_tracker_frame_buffer(bare, W, H, 4));
-    assert.equal(core._au_tracker_fit_box(bare, W, H, 4, 10, 10, 20, 20, 1), status.notReady);
-    assert.equal(error(bare), 'tracker models are not loaded');
-    assert.equal(core._au_tracker_set_option(bare, 9999, 0), status.args);
-    assert.equal(core._au_tracker_process(bare, W, H, 4), status.notReady);
-    assert.equal(error(bare), 'tracker models are not loaded');
-    assert.equal(core._au_tracker_load_sdm(bare, 0, 0), status.model);
-    assert.equal(error(bare), 'SDM model: the file is empty');
-    assert.equal(core._au_tracker_load_detector(bare, 0, 0), status.model);
-    assert.equal(error(bare), 'face detector: the file is empty');
-  } finally {
-    core._au_tracker_destroy(bare);
-  }
-  // Calls without a tracker (a null handle, au_solve_pose): au_tracker_error(NULL).
-  assert.equal(core._au_tracker_fit_box(0, W, H, 4, 10, 10, 20, 20, 1), status.args);
-  assert.equal(error(0), 'au_tracker_fit_box: null tracker');
-  assert.equal(core._au_tracker_process(0, W, H, 4), status.args);
-  assert.equal(error(0), 'au_tracker_process: null tracker');
-  const out = core._malloc(coreAbi(core).poseSize * 4), pts = core._malloc(136 * 4);
-  try {
-    core.HEAPF32.fill(NaN, pts >> 2, (pts >> 2) + 136);
-    assert.equal(core._au_solve_pose(pts, 640, 480, out), status.args);
-    assert.equal(error(0), 'au_solve_pose: no pose (non-finite or degenerate landmarks)');
-    assert.equal(core._au_solve_pose(pts, 0, 480, out), status.args);
-    assert.match(error(0), /^au_solve_pose: image size 0x480 is not between 1x1 and 8192x8192$/);
-  } finally {
-    core._free(out);
-    core._free(pts);
-  }
-  // The JS API passes the core's reasons on.
-  assert.throws(() => tracker.fitBox(new Uint8Array(W * H), W, H, [0, 0, 2, 2]), coded('BAD_ARGUMENT', /^fitBox failed \(-1\): box must be finite/));
-  tracker.reset();
-  assert.ok(tracker.process(img.data, img.width, img.height).face, 'still tracks after the failed calls');
-});
-
 test('memory stays flat over many frames (no per-frame allocation)', async () => {
   const { loadCore } = await import('../web/src/core.js');
   const core = await loadCore();

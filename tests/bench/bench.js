@@ -224,7 +224,7 @@ async function benchChromium(sets) {
         }
         const t = perThreads[threads];
         const rig = t.stages.rig ? `, rig ${t.stages.rig.error ?? `${fmt(t.stages.rig.median)} ms`}` : '';
-        console.log(`  chromium ${sets[k].name} ${threads} thr: ours ${fmt(t.ours.median)} ms, MediaPipe ${fmt(t.mediapipe?.median)} ms (track ${fmt(t.stages.track.median)}, crop ${fmt(t.stages.crop.median)}, AU ${fmt(t.stages.au.median)}, detect ${fmt(t.stages.detect.median)}${rig})`);
+        console.log(`  chromium ${sets[k].name} ${threads} thr: ours ${fmt(t.ours.median)} ms, MediaPipe ${fmt(t.mediapipe?.median)} ms (track ${fmt(t.stages.track.median)}, crop ${fmt(t.stages.crop.median)}, AU ${fmt(t.stages.au.median)}, detect ${fmt(t.stages.detect.median)}, CNN detect ${fmt(t.stages.cnnDetect?.median)}, CNN detect+acquire ${fmt(t.stages.cnnAcquire?.median)}${rig})`);
       }
       timing.push(perThreads);
     }
@@ -590,16 +590,16 @@ function report({ rows, chromium, cold, startedAt, seconds, load0, load1 }) {
     }
 
     L.push('## Ours stage by stage (Chromium)', '');
-    L.push('Medians (p90) in ms over the clip\'s frames: each stage timed on its own in a second pass; "inside" = the stage times process() reports itself (`frame.ms`) during the whole-frame pass. "track" = a frame tracked from the previous one, EPnP included; "detect+fit" = a frame after `reset()` (face detector on the frame scaled to 320 px, then the fit); EPnP alone in batches of 100 calls; AU = int8 model (the shipped default).', '');
-    L.push('| clip | detect+fit | track | EPnP alone | crop | AU 1 thr | AU 2 thr | rig update | sum track+crop+AU (1 thr) | whole frame 1 thr (inside: track / crop+AU+1€) | whole frame 2 thr (inside) |');
-    L.push('|---|---|---|---|---|---|---|---|---|---|---|');
+    L.push('Medians (p90) in ms over the clip\'s frames: each stage timed on its own in a second pass; "inside" = the stage times process() reports itself (`frame.ms`) during the whole-frame pass. "track" = a frame tracked from the previous one, EPnP included; "detect+fit" = a frame after `reset()` (face detector on the frame scaled to 320 px, then the fit); EPnP alone in batches of 100 calls; AU = int8 model (the shipped default). "CNN detect" = the CNN face detector alone (web/src/faceDetector.js, models/face_detector.onnx, 160x128 input, onnxruntime-web), the step the pipeline runs when no face is tracked; "CNN detect+acquire" = a frame after `reset()` on that path (track finds nothing, detect, fit from its boxes and start tracking); "MediaPipe frame" = MediaPipe\'s whole `detectForVideo()` on the same clip, for scale.', '');
+    L.push('| clip | CNN detect | CNN detect+acquire | MediaPipe frame | Haar detect+fit | track | EPnP alone | crop | AU 1 thr | AU 2 thr | rig update | sum track+crop+AU (1 thr) | whole frame 1 thr (inside: track / crop+AU+1€) | whole frame 2 thr (inside) |');
+    L.push('|---|---|---|---|---|---|---|---|---|---|---|---|---|---|');
     for (const r of rows) {
       const s = r.timing[1].stages, s2 = r.timing[2].stages;
       const rig = s.rig == null ? 'n/a (no avatarRig.js)' : s.rig.error ? `n/a (${s.rig.error})` : `${fmt(s.rig.median)} (${fmt(s.rig.p90)})`;
       const sum = (s.track.median ?? 0) + (s.crop.median ?? 0) + (s.au.median ?? 0);
       const c = (x) => `${fmt(x.median)} (${fmt(x.p90)})`;
       const inside = (t) => (t.inProcess ? ` (${fmt(t.inProcess.track.median)} / ${fmt(t.inProcess.au.median)})` : '');
-      L.push(`| ${r.name} | ${c(s.detect)} | ${c(s.track)} | ${fmt(s.epnp.median)} | ${c(s.crop)} | ${c(s.au)} | ${c(s2.au)} | ${rig} | ${fmt(sum)} | ${fmt(r.timing[1].ours.median)}${inside(r.timing[1])} | ${fmt(r.timing[2].ours.median)}${inside(r.timing[2])} |`);
+      L.push(`| ${r.name} | ${s.cnnDetect?.n ? c(s.cnnDetect) : 'n/a'} | ${s.cnnAcquire?.n ? c(s.cnnAcquire) : 'n/a'} | ${fmt(r.timing[1].mediapipe?.median)} | ${c(s.detect)} | ${c(s.track)} | ${fmt(s.epnp.median)} | ${c(s.crop)} | ${c(s.au)} | ${c(s2.au)} | ${rig} | ${fmt(sum)} | ${fmt(r.timing[1].ours.median)}${inside(r.timing[1])} | ${fmt(r.timing[2].ours.median)}${inside(r.timing[2])} |`);
     }
     L.push('', `Rig update = \`rig.apply(aus, pose)\` (web/src/avatarRig.js, morph targets and head node, no render) on ${chromium.avatar ? chromium.avatar.label : 'no avatar (n/a)'}; it is not part of "whole frame" (MediaPipe has no rig).`, '');
     const loads = chromium.timing.map((t) => t[1]?.stages?.rig?.load?.median).filter((v) => v > 0);

@@ -171,6 +171,25 @@ window.runTiming = async ({ w, h, count, threads, fps, frames, model, warmup = 2
     tracker.process(images[i], w, h, i);
     detect.push(performance.now() - t0);
   }
+  // The CNN face detector alone (web/src/faceDetector.js), and a frame after a loss on the CNN path:
+  // track (nothing tracked) + detect + acquire from its boxes.
+  const cnnDetect = [], cnnAcquire = [];
+  const { acquireStarts } = await import('/web/src/faceDetector.js');
+  if (aumotion.detector) {
+    for (let i = 0; i < 5; i++) await aumotion.detector.detect(images[i % n].data, w, h); // warm both sessions (not timed)
+    for (let i = 0; i < Math.min(detectFrames, n); i++) {
+      const t0 = performance.now();
+      await aumotion.detector.detect(images[i].data, w, h);
+      cnnDetect.push(performance.now() - t0);
+      tracker.reset();
+      const t1 = performance.now();
+      if (!tracker.track(images[i], w, h, i).face) {
+        const faces = await aumotion.detector.detect(images[i].data, w, h);
+        if (faces.length) tracker.acquire(null, w, h, acquireStarts(faces), i);
+      }
+      cnnAcquire.push(performance.now() - t1);
+    }
+  }
   // EPnP alone on a tracked frame's landmarks (batches of 100 calls: performance.now() ticks 5 us).
   const epnp = [];
   const withFace = oursOut.findIndex((o) => o.face);
@@ -223,7 +242,7 @@ window.runTiming = async ({ w, h, count, threads, fps, frames, model, warmup = 2
   return {
     n, threads, workers: window.__workers ?? null, crossOriginIsolated: globalThis.crossOriginIsolated, hardwareConcurrency: navigator.hardwareConcurrency,
     ours: stats(ours), inProcess: inTrack.length ? { track: stats(inTrack), au: stats(inAu) } : null, mediapipe: lm ? stats(mp) : null, pairedRatio: lm ? stats(blockRatios).median : null, blocks: blockRatios.length,
-    stages: { track: stats(track), crop: stats(crop), au: stats(au), detect: stats(detect), epnp: stats(epnp), rig },
+    stages: { track: stats(track), crop: stats(crop), au: stats(au), detect: stats(detect), cnnDetect: stats(cnnDetect), cnnAcquire: stats(cnnAcquire), epnp: stats(epnp), rig },
     oursOut, raw, mpOut: lm ? mpOut : null, mpNames,
   };
 };

@@ -81,5 +81,6 @@ export const IMPORT_MAP = {
     'ktx-parse': '/node_modules/ktx-parse/dist/ktx-parse.modern.js',
     'meshoptimizer/decoder': '/node_modules/meshoptimizer/meshopt_decoder.mjs',
     'meshoptimizer/encoder': '/node_modules/meshoptimizer/meshopt_encoder.js',
+    '@pixiv/three-vrm': '/node_modules/@pixiv/three-vrm/lib/three-vrm.module.js',
   },
 };

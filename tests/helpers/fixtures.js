@@ -1,6 +1,7 @@
 // Test fixtures: real photos that ship with npm packages, synthetic clips made from them with a
-// known motion, and the optional ../shared data (tests skip with a message when it is absent).
-import { existsSync, readFileSync } from 'node:fs';
+// known motion, media files made with ffmpeg (and cut short), and the optional ../shared data
+// (tests skip with a message when it is absent).
+import { existsSync, readFileSync, writeFileSync } from 'node:fs';
 import { spawnSync } from 'node:child_process';
 import { dirname, join } from 'node:path';
 import { fileURLToPath } from 'node:url';
@@ -40,9 +41,20 @@ export function faceFrames(n, { width = 640, height = 480, x = 350, y = 650, sca
 /** faceFrames() encoded by ffmpeg as an H.264 clip at `path` (`faststart`: the index up front). */
 export function writeFaceClip(path, { n = 10, fps = 10, faststart = false, ...motion } = {}) {
   const width = motion.width ?? 640, height = motion.height ?? 480;
-  const r = spawnSync('ffmpeg', ['-v', 'error', '-y', '-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${width}x${height}`, '-r', String(fps), '-i', 'pipe:0',
-    '-pix_fmt', 'yuv420p', ...(faststart ? ['-movflags', '+faststart'] : []), path], { input: Buffer.concat(faceFrames(n, motion)), maxBuffer: 1 << 28 });
-  if (r.status !== 0) throw new Error(`ffmpeg could not write ${path}: ${r.stderr}`);
+  ffmpeg(['-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${width}x${height}`, '-r', String(fps), '-i', 'pipe:0',
+    '-pix_fmt', 'yuv420p', ...(faststart ? ['-movflags', '+faststart'] : []), path], Buffer.concat(faceFrames(n, motion)));
+}
+
+/** Runs `ffmpeg -v error -y ...args` with `input` on its stdin; throws with ffmpeg's stderr if it fails. */
+export function ffmpeg(args, input) {
+  const r = spawnSync('ffmpeg', ['-v', 'error', '-y', ...args], { input, maxBuffer: 1 << 28 });
+  if (r.status !== 0) throw new Error(`ffmpeg ${args.join(' ')}: ${r.stderr}`);
+}
+
+/** Writes the first `fraction` of the file `from` to `to`: a file cut short (an interrupted download or copy). */
+export function cutFile(from, to, fraction) {
+  const bytes = readFileSync(from);
+  writeFileSync(to, bytes.subarray(0, Math.floor(bytes.length * fraction)));
 }
 
 /**

@@ -32,9 +32,9 @@ export async function tinyGlb(targets = []) {
 }
 
 /**
- * The avatar files the hardening tests feed the CLI and the page, written into `dir`: `own.glb`
- * (3 of our AUs), `no-morphs.glb`, `truncated.glb` (its first half) and `huge.glb` (`hugeBytes`
- * of zeros, sparse on disk).
+ * The avatar files tests/cli.test.js and tests/page-media.test.js feed the CLI and the page,
+ * written into `dir`: `own.glb` (3 of our AUs), `no-morphs.glb`, `truncated.glb` (its first half)
+ * and `huge.glb` (`hugeBytes` of zeros, sparse on disk).
  */
 export async function writeTestAvatars(dir, hugeBytes) {
   const { writeFileSync, truncateSync } = await import('node:fs');

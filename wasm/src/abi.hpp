@@ -52,35 +52,22 @@ constexpr int sumBefore(const int* lengths, int i) {
   return offset;
 }
 
-enum class Result : int {
-#define AU_X(name, length) name,
-  AU_RESULT_FIELDS(AU_X)
-#undef AU_X
-  count
-};
-constexpr int kResultLengths[] = {
-#define AU_X(name, length) length,
-    AU_RESULT_FIELDS(AU_X)
-#undef AU_X
-};
-constexpr int offset(Result f) { return sumBefore(kResultLengths, int(f)); }
-constexpr int length(Result f) { return kResultLengths[int(f)]; }
-constexpr int kResultSize = offset(Result::count);
+// One layout from a field list: the enum of its fields, their lengths, offset(), length() and the
+// total size. Written once so the result and the pose layouts cannot follow different rules.
+#define AU_LAYOUT_NAME(name, length) name,
+#define AU_LAYOUT_LENGTH(name, length) length,
+#define AU_DEFINE_LAYOUT(Type, FIELDS, kSize)                                    \
+  enum class Type : int { FIELDS(AU_LAYOUT_NAME) count };                        \
+  constexpr int k##Type##Lengths[] = {FIELDS(AU_LAYOUT_LENGTH)};                 \
+  constexpr int offset(Type f) { return sumBefore(k##Type##Lengths, int(f)); }  \
+  constexpr int length(Type f) { return k##Type##Lengths[int(f)]; }             \
+  constexpr int kSize = offset(Type::count);
 
-enum class Pose : int {
-#define AU_X(name, length) name,
-  AU_POSE_FIELDS(AU_X)
-#undef AU_X
-  count
-};
-constexpr int kPoseLengths[] = {
-#define AU_X(name, length) length,
-    AU_POSE_FIELDS(AU_X)
-#undef AU_X
-};
-constexpr int offset(Pose f) { return sumBefore(kPoseLengths, int(f)); }
-constexpr int length(Pose f) { return kPoseLengths[int(f)]; }
-constexpr int kPoseSize = offset(Pose::count);
+AU_DEFINE_LAYOUT(Result, AU_RESULT_FIELDS, kResultSize)
+AU_DEFINE_LAYOUT(Pose, AU_POSE_FIELDS, kPoseSize)
+#undef AU_DEFINE_LAYOUT
+#undef AU_LAYOUT_LENGTH
+#undef AU_LAYOUT_NAME
 
 enum class Option : int {
 #define AU_X(name) name,

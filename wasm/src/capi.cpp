@@ -284,6 +284,48 @@ int au_tracker_fit_box(void* p, int w, int hgt, int channels, float bx, float by
   return h->result[at(Result::face)] > 0 ? 1 : 0;
 }
 
+// Tracking only (no built-in detector): 1 = the tracked face continues, 0 = none (nothing tracked,
+// or lost). A caller with its own detector then calls au_tracker_acquire on the same frame.
+int au_tracker_track(void* p, int w, int hgt, int channels) {
+  auto* h = static_cast<Handle*>(p);
+  if (!h) return fail(h, kErrArgs, "au_tracker_track: null tracker");
+  if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
+  GrayView view;
+  if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
+  writeResult(*h, h->tracker.track(view));
+  return h->result[at(Result::face)] > 0 ? 1 : 0;
+}
+
+// Acquires a face from caller boxes and keeps tracking it: `boxes` = count x (x, y, w, h, roll),
+// best first (at most 64): the face's upright 68-landmark box in pixels, rolled by `roll` radians
+// about its centre (web/src/faceDetector.js `upright`). 1 = a box's fit passed the acquire
+// threshold and is now tracked, 0 = none did (nothing tracked).
+int au_tracker_acquire(void* p, int w, int hgt, int channels, const float* boxes, int count) {
+  auto* h = static_cast<Handle*>(p);
+  if (!h) return fail(h, kErrArgs, "au_tracker_acquire: null tracker");
+  if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
+  if (count < 0 || count > 64 || (count > 0 && !boxes)) return fail(h, kErrArgs, "au_tracker_acquire: 0 to 64 boxes");
+  GrayView view;
+  if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
+  const float side = float(w > hgt ? w : hgt);
+  Box list[64];
+  float rolls[64];
+  for (int i = 0; i < count; ++i) {
+    const float* b = boxes + 5 * i;
+    const float cx = b[0] + b[2] / 2, cy = b[1] + b[3] / 2;
+    bool finite = true;
+    for (int k = 0; k < 5; ++k) finite = finite && std::isfinite(b[k]);
+    if (!finite || b[2] < 4 || b[3] < 4 || b[2] > 4 * side || b[3] > 4 * side || cx < -float(w) || cx > 2.0f * w ||
+        cy < -float(hgt) || cy > 2.0f * hgt) {
+      return fail(h, kErrArgs, "boxes must be finite, 4 px to 4x the frame in size, and centred near the frame");
+    }
+    list[i] = Box{b[0], b[1], b[2], b[3]};
+    rolls[i] = b[4];
+  }
+  writeResult(*h, h->tracker.acquire(view, list, rolls, count));
+  return h->result[at(Result::face)] > 0 ? 1 : 0;
+}
+
 void au_tracker_reset(void* p) {
   if (p) static_cast<Handle*>(p)->tracker.reset();
 }

@@ -39,18 +39,23 @@ bool FaceTracker::plausible(const Shape68& shape, const GrayView& frame) const {
   return eye >= options_.minEyeDistance && cx >= 0 && cy >= 0 && cx < frame.width && cy < frame.height;
 }
 
+// One tracking step from the previous frame's landmarks (the pyramid already built): true when the
+// face is still there; otherwise tracking stops (lost: re-detect on this very frame, not drift).
+bool FaceTracker::trackPrevious(const GrayView& frame) {
+  if (!tracking_) return false;
+  Shape68 shape = fitter_.initialFromShape(previous_);
+  const float conf = fitter_.fit(pyramid_, shape);
+  if (conf >= keepThreshold() && plausible(shape, frame)) {
+    finish(frame, shape, conf, TrackMode::Tracked);
+    return true;
+  }
+  tracking_ = false;
+  return false;
+}
+
 const FrameResult& FaceTracker::process(const GrayView& frame) {
   pyramid_.build(frame);
-  if (tracking_) {
-    Shape68 shape = fitter_.initialFromShape(previous_);
-    const float conf = fitter_.fit(pyramid_, shape);
-    if (conf >= keepThreshold() && plausible(shape, frame)) {
-      finish(frame, shape, conf, TrackMode::Tracked);
-      return result_;
-    }
-    tracking_ = false;  // lost: re-detect on this very frame rather than drift
-  }
-  if (!detectAndFit(frame)) result_ = FrameResult{};
+  if (!trackPrevious(frame) && !detectAndFit(frame)) result_ = FrameResult{};
   return result_;
 }
 
@@ -76,6 +81,47 @@ const FrameResult& FaceTracker::fitBox(const GrayView& frame, const Box& box, bo
   finish(frame, shape, conf, TrackMode::Detected);
   result_.face = conf >= acquireThreshold();
   tracking_ = keep;
+  return result_;
+}
+
+const FrameResult& FaceTracker::track(const GrayView& frame) {
+  pyramid_.build(frame);
+  if (!trackPrevious(frame)) result_ = FrameResult{};
+  return result_;
+}
+
+// The mean shape placed by the landmark-box prior in `box` (the face's upright 68-point box), then
+// rolled by `roll` (radians) about the box centre.
+Shape68 FaceTracker::initialFromRolledBox(const Box& box, float roll) const {
+  Shape68 shape = fitter_.initialFromBox(box, sdm_.gtBoxPrior());
+  if (!(std::fabs(roll) >= 0.02f)) return shape;  // ~1 deg, or NaN: upright
+  const float c = std::cos(roll), s = std::sin(roll), cx = box.x + box.w * 0.5f, cy = box.y + box.h * 0.5f;
+  for (Point2& q : shape.p) {
+    const float dx = q.x - cx, dy = q.y - cy;
+    q.x = cx + c * dx - s * dy;
+    q.y = cy + s * dx + c * dy;
+  }
+  return shape;
+}
+
+const FrameResult& FaceTracker::acquire(const GrayView& frame, const Box* boxes, const float* rolls, int count) {
+  pyramid_.build(frame);
+  tracking_ = false;
+  for (int i = 0; i < count; ++i) {
+    Shape68 shape = initialFromRolledBox(boxes[i], rolls ? rolls[i] : 0.0f);
+    float conf = fitter_.fit(pyramid_, shape);
+    // Below the threshold: up to two more fits, each started from the last fit's similarity (as a
+    // tracked frame is): a start box that is a little off converges in the second or third pass.
+    for (int k = 0; k < 2 && conf < acquireThreshold(); ++k) {
+      shape = fitter_.initialFromShape(shape);
+      conf = fitter_.fit(pyramid_, shape);
+    }
+    if (conf >= acquireThreshold() && plausible(shape, frame)) {
+      finish(frame, shape, conf, TrackMode::Detected);
+      return result_;
+    }
+  }
+  result_ = FrameResult{};
   return result_;
 }
 

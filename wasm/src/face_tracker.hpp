@@ -42,13 +42,24 @@ class FaceTracker {
   const FrameResult& process(const GrayView& frame);
   // One fit from a given box (evaluation, or a caller with its own detector). No tracking state.
   const FrameResult& fitBox(const GrayView& frame, const Box& box, bool detectorPrior);
+  // One video frame, tracking only: continues the tracked face and never runs the built-in
+  // detector (no face when nothing is tracked or the face is lost). A caller with its own detector
+  // (web/src/faceDetector.js) then calls acquire() on the same frame.
+  const FrameResult& track(const GrayView& frame);
+  // Starts tracking from caller boxes, best first: each the face's upright 68-landmark box, rolled by
+  // its roll (radians, the eye line; 0 = upright) about the box centre. Fits from each and keeps the
+  // first whose fit passes the acquire threshold, as a detection in process() would. No face (and
+  // no tracking) when none passes.
+  const FrameResult& acquire(const GrayView& frame, const Box* boxes, const float* rolls, int count);
   const FrameResult& result() const { return result_; }
 
  private:
   float acquireThreshold() const;
   float keepThreshold() const;
   bool plausible(const Shape68& shape, const GrayView& frame) const;
+  bool trackPrevious(const GrayView& frame);
   bool detectAndFit(const GrayView& frame);
+  Shape68 initialFromRolledBox(const Box& box, float roll) const;
   void finish(const GrayView& frame, const Shape68& shape, float confidence, TrackMode mode);
   void solvePose(const GrayView& frame);
 

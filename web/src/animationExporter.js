@@ -19,6 +19,7 @@ import { fillFaceGaps } from './faceGaps.js';
 import { checkCompression, packGltf } from './gltfPackaging.js';
 
 export { DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES };
+export { exportAnimationVrma } from './vrmaExporter.js'; // a VRM avatar's animation: a .vrma (VRMC_vrm_animation)
 
 let ioPromise = null;
 function getIO() {
@@ -34,7 +35,7 @@ function getIO() {
  * @param {import('./avatarBinding.js').AvatarSource} source a URL, the file's bytes, or a Blob/File
  * @param {{ maxBytes?: number }} [options] the size limit (default MAX_AVATAR_BYTES)
  * @returns {Promise<import('@gltf-transform/core').Document>}
- * @throws {AumotionError} FETCH, TOO_LARGE, NOT_GLTF, PARSE (including a truncated .glb)
+ * @throws {AumotionError} FETCH, TOO_LARGE, NOT_GLTF, PARSE (including a truncated .glb), UNSUPPORTED (a VRM: see exportAnimationVrma)
  */
 export async function readAvatar(source, { maxBytes } = {}) {
   return (await loadDocument(source, maxBytes)).doc;
@@ -42,7 +43,13 @@ export async function readAvatar(source, { maxBytes } = {}) {
 
 async function loadDocument(source, maxBytes) {
   const { bytes, label } = await readAvatarSource(source, { maxBytes });
-  const { format, json } = sniffGltf(bytes, label);
+  const { format, json, vrm } = sniffGltf(bytes, label);
+  // A VRM read as plain glTF would lose its VRM extensions (humanoid, expressions, MToon): refused.
+  if (vrm) {
+    throw new AumotionError('UNSUPPORTED', `${label} is a VRM ${vrm === '0' ? '0.x' : '1.0'} avatar: a .glb export would lose its VRM extensions. `
+      + 'Export a VRM Animation (.vrma) instead, which any VRM plays (exportAnimationVrma, download(\'vrma\'), `aumotion export -o out.vrma`), '
+      + 'or download the take as .json or .csv.');
+  }
   const io = await getIO();
   try {
     return { doc: json ? await io.readJSON({ json, resources: {} }) : await io.readBinary(bytes), label };
@@ -214,6 +221,7 @@ function addChannel(doc, anim, input, node, path, values, type) {
  *   `mirror`: the avatar as the subject's reflection; `maxBytes`: the avatar size limit (default MAX_AVATAR_BYTES);
  *   `compress`: 'none' (default: core glTF, no required extension; every glTF tool opens it) or 'meshopt'.
  * @returns {Promise<Uint8Array>} the .glb: the avatar (its own animations removed) + one Animation `name`
+ * @throws {AumotionError} UNSUPPORTED for a VRM avatar (its animation is a .vrma: exportAnimationVrma), and as readAvatar and the binding do
  */
 export async function exportAnimationGlb({ avatar, frames, fps = 0, name = 'aumotion', mirror = false, maxBytes, compress = 'none' }) {
   checkCompression(compress);

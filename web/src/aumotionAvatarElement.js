@@ -3,7 +3,7 @@
 //   <script type="module">import 'aumotion/element';</script>
 //   <aumotion-avatar camera mirror smoothing="0.2,4" src="/my-avatar.glb"></aumotion-avatar>
 //
-// Attributes: `src` (glTF/GLB avatar URL; default: the package's avatar), `camera` (start the
+// Attributes: `src` (glTF/GLB or VRM avatar URL; default: the package's avatar), `camera` (start the
 // webcam when connected), `mirror` (the avatar acts as your reflection), `smoothing` ("off", or
 // "minCutoff,beta" of the AU 1€ filter), `worker="off"` (run the pipeline on the page's thread).
 // Events (bubbling, composed): `frame` (detail: an AumotionFrame, aumotionFrame.js, with the calibrated
@@ -381,9 +381,10 @@ export class AumotionAvatarElement extends HTMLElement {
 
   /**
    * A download of the last processed video or recorded take: 'glb' (the avatar with its animation; plain glTF that
-   * every tool opens, or `{ compress: 'meshopt' }`), 'json' (the `aumotion track` document) or 'csv'.
-   * Resolves a Blob.
-   * @param {'glb'|'json'|'csv'} format
+   * every tool opens, or `{ compress: 'meshopt' }`; refused with UNSUPPORTED for a VRM avatar), 'vrma' (a
+   * VRM Animation, which any VRM plays: the download for a VRM avatar, `rig.vrm`), 'json' (the
+   * `aumotion track` document) or 'csv'. Resolves a Blob.
+   * @param {'glb'|'vrma'|'json'|'csv'} format
    * @param {{ compress?: 'none'|'meshopt' }} [options]
    * @returns {Promise<Blob>}
    */

@@ -34,6 +34,7 @@ export const ERROR_CODES = Object.freeze({
   NO_MESH: 'the avatar has no mesh',
   NO_MORPH_TARGETS: 'the avatar has none of the 24 AU morph targets',
   NO_AVATAR: 'no avatar is loaded',
+  UNSUPPORTED: 'the avatar is of a kind this operation does not take (a .glb export of a VRM avatar: export a .vrma)',
   // Results
   NO_FACE: 'no face was found in any frame',
   NO_FRAMES: 'there are no frames to export',

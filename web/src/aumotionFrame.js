@@ -25,7 +25,7 @@
  * @property {Float32Array} landmarks  68 x (x, y) interleaved, pixels, 0-indexed, iBUG order
  * @property {HeadPose} pose           always present; `pose.ok` says whether it was solved
  * @property {Float32Array|null} aus   24 values 0..1 in AU_NAMES order; null without a face or without the AU stage
- * @property {{ track: number, au: number }} ms per-stage milliseconds of this frame
+ * @property {{ track: number, au: number, detect: number }} ms per-stage milliseconds of this frame (`detect`: the CNN face detector, part of `track`; 0 when it did not run)
  * @property {number} width      frame size, pixels
  * @property {number} height
  */
@@ -36,7 +36,7 @@ export function createFrame() {
     index: -1, time: 0, face: false, mode: 'none', confidence: 0,
     box: new Float32Array(4), landmarks: new Float32Array(136),
     pose: { quaternion: new Float32Array([0, 0, 0, 1]), yawPitchRoll: new Float32Array(3), translation: new Float32Array(3), reprojectionError: 0, ok: false },
-    aus: null, ms: { track: 0, au: 0 }, width: 0, height: 0,
+    aus: null, ms: { track: 0, au: 0, detect: 0 }, width: 0, height: 0,
   };
 }
 
@@ -50,6 +50,6 @@ export function copyFrame(f) {
     index: f.index, time: f.time, face: f.face, mode: f.mode, confidence: f.confidence,
     box: Float32Array.from(f.box), landmarks: Float32Array.from(f.landmarks),
     pose: { quaternion: Float32Array.from(f.pose.quaternion), yawPitchRoll: Float32Array.from(f.pose.yawPitchRoll), translation: Float32Array.from(f.pose.translation), reprojectionError: f.pose.reprojectionError, ok: f.pose.ok },
-    aus: f.aus ? Float32Array.from(f.aus) : null, ms: { track: f.ms.track, au: f.ms.au }, width: f.width, height: f.height,
+    aus: f.aus ? Float32Array.from(f.aus) : null, ms: { track: f.ms.track, au: f.ms.au, detect: f.ms.detect ?? 0 }, width: f.width, height: f.height,
   };
 }

@@ -87,6 +87,49 @@ export class FaceTracker {
   }
 
   /**
+   * Like process(), but tracking only: the core's built-in detector never runs. `frame.face` is
+   * false when nothing is tracked or the face was lost; then run a detector (faceDetector.js) and
+   * call acquire() with its boxes on the same frame.
+   * @returns {import('./aumotionFrame.js').AumotionFrame}
+   */
+  track(pixels, width, height, timeMs = 0) {
+    const channels = this._upload(pixels, width, height);
+    const rc = this._core._au_tracker_track(this._h, width, height, channels);
+    if (rc < 0) throw this._fail(rc, this._error());
+    this.frame.index++;
+    return this._read(timeMs);
+  }
+
+  /**
+   * Starts tracking from detections (faceDetector.js: { upright: [x, y, w, h] the face's upright
+   * 68-landmark box, roll?: radians about its centre }, or { box } for an upright face; best first,
+   * at most 64): fits from each and keeps tracking the first whose fit passes the acquire threshold.
+   * Call it on the frame that track() just saw (`pixels` null: the frame already uploaded).
+   * @param {Uint8Array|Uint8ClampedArray|ImageData|null} pixels
+   * @param {{ box: ArrayLike<number>, roll?: number }[]} detections
+   * @returns {import('./aumotionFrame.js').AumotionFrame}
+   */
+  acquire(pixels, width, height, detections, timeMs = 0) {
+    if (!Array.isArray(detections)) throw new AumotionError('BAD_ARGUMENT', 'acquire needs an array of { box, roll } detections');
+    const n = Math.min(64, detections.length);
+    const channels = pixels == null && this._lastWidth === width && this._lastHeight === height ? this._lastChannels : this._upload(pixels, width, height);
+    const core = this._core, ptr = n ? core._malloc(n * 5 * 4) : 0;
+    if (n && !ptr) throw new AumotionError('OUT_OF_MEMORY', 'out of WebAssembly memory');
+    try {
+      for (let i = 0; i < n; i++) {
+        const d = detections[i], b = d?.upright ?? d?.box;
+        if (!b || b.length < 4) throw new AumotionError('BAD_ARGUMENT', `detection ${i} has no box [x, y, w, h]`);
+        core.HEAPF32.set([b[0], b[1], b[2], b[3], d.roll ?? 0], (ptr >> 2) + 5 * i);
+      }
+      const rc = core._au_tracker_acquire(this._h, width, height, channels, ptr, n);
+      if (rc < 0) throw this._fail(rc, `acquire failed (${rc}): ${this._error()}`);
+    } finally {
+      if (ptr) core._free(ptr);
+    }
+    return this._read(timeMs);
+  }
+
+  /**
    * The aligned RGB face crop (size x size x 3) of the last processed frame, made from its
    * landmarks by the core (the AU regressor's input). Null when the frame had no face. The
    * returned view points into WASM memory: use it before the next call.

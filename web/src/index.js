@@ -11,6 +11,7 @@ export { DEFAULT_SMOOTHING } from './auFilter.js';
 export { AuCalibration } from './auCalibration.js';
 export { loadAvatar, AvatarRig } from './avatarRig.js';
 export { exportAnimationGlb } from './animationExporter.js';
+export { exportAnimationVrma } from './vrmaExporter.js';
 export { DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES } from './avatarBinding.js';
 export { trackDocument, trackToJson, trackToCsv, parseTrackDocument } from './trackExport.js';
 export { toTrackFrame, TRACK_SCHEMA_VERSION } from './trackSchema.js';

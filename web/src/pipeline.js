@@ -1,11 +1,13 @@
 // The aumotion pipeline, one object for the page, the widget, the CLI and the tests:
-// frame -> detector + SDM tracker + EPnP (WASM) -> aligned crop (WASM) -> AU regressor (ONNX).
+// frame -> SDM tracker + EPnP (WASM); when no face is tracked, the CNN face detector (ONNX,
+// faceDetector.js) and an acquire from its boxes -> aligned crop (WASM) -> AU regressor (ONNX).
 //
 //   const aumotion = await createAumotion();
 //   const frame = await aumotion.process(rgba, width, height, timeMs);
 //   // an AumotionFrame (aumotionFrame.js), the same object every call: copyFrame() what you keep
 import { createFaceTracker } from './faceTracker.js';
 import { createAuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
+import { createFaceDetector, acquireStarts } from './faceDetector.js';
 import { AuSmoother } from './auFilter.js';
 
 /**
@@ -14,6 +16,8 @@ import { AuSmoother } from './auFilter.js';
  * @property {import('./faceTracker.js').FaceTrackerOptions} [tracker] models, WASM and thresholds of the tracker
  * @property {import('./auRegressor.js').AuRegressorOptions|false} [au] the AU model; `false`: landmarks and pose only
  * @property {{ minCutoff?: number, beta?: number }|false} [smoothing] the AU 1€ filter; `false`: raw model output
+ * @property {import('./faceDetector.js').FaceDetectorOptions|false} [detector] the CNN face detector (default);
+ *   `false`: the core's Haar cascade (also used for gray frames)
  */
 
 export class Aumotion {
@@ -21,11 +25,13 @@ export class Aumotion {
    * @param {import('./faceTracker.js').FaceTracker} tracker
    * @param {import('./auRegressor.js').AuRegressor|null} regressor
    * @param {AuSmoother|null} [smoother]
+   * @param {import('./faceDetector.js').FaceDetector|null} [detector]
    */
-  constructor(tracker, regressor, smoother = null) {
+  constructor(tracker, regressor, smoother = null, detector = null) {
     this.tracker = tracker;
     this.regressor = regressor;
     this.smoother = smoother;
+    this.detector = detector;
   }
 
   /**
@@ -38,7 +44,21 @@ export class Aumotion {
    */
   async process(pixels, width, height, timeMs = 0) {
     const t0 = performance.now();
-    const frame = this.tracker.process(pixels, width, height, timeMs);
+    const data = pixels?.data instanceof Uint8ClampedArray ? pixels.data : pixels;
+    let frame, detectMs = 0;
+    if (this.detector && data?.length === width * height * 4) {
+      // Track; when nothing is tracked (first frame, after a loss) one detection, then acquire
+      // from its boxes on this same frame and keep tracking.
+      frame = this.tracker.track(pixels, width, height, timeMs);
+      if (!frame.face) {
+        const td = performance.now();
+        const faces = await this.detector.detect(data, width, height);
+        detectMs = performance.now() - td;
+        if (faces.length) frame = this.tracker.acquire(null, width, height, acquireStarts(faces), timeMs);
+      }
+    } else {
+      frame = this.tracker.process(pixels, width, height, timeMs);
+    }
     const t1 = performance.now();
     frame.aus = null;
     if (frame.face && this.regressor) {
@@ -49,6 +69,7 @@ export class Aumotion {
       this.smoother?.reset(); // a face that comes back starts without stale history
     }
     frame.ms.track = t1 - t0;
+    frame.ms.detect = detectMs;
     frame.ms.au = performance.now() - t1;
     return frame;
   }
@@ -70,6 +91,7 @@ export class Aumotion {
   async dispose() {
     this.tracker.dispose();
     await this.regressor?.dispose();
+    await this.detector?.dispose();
   }
 }
 
@@ -78,13 +100,17 @@ export class Aumotion {
  *   runs landmarks and pose only), and the AU 1€ filter ({ minCutoff, beta }; `false` = raw model output).
  * @returns {Promise<Aumotion>}
  */
-export async function createAumotion({ tracker = {}, au = {}, smoothing = {} } = {}) {
+export async function createAumotion({ tracker = {}, au = {}, smoothing = {}, detector = {} } = {}) {
+  // The AU regressor first: it sets onnxruntime-web's thread count, which the detector shares.
   const [t, r] = await Promise.allSettled([createFaceTracker(tracker), au === false ? null : createAuRegressor(au)]);
-  if (t.status === 'rejected' || r.status === 'rejected') {
-    // Free the half that loaded: a retry after a failed model download must not leak a tracker.
+  const d = t.status === 'fulfilled' && r.status === 'fulfilled' && detector !== false
+    ? await createFaceDetector({ threads: au === false ? 1 : undefined, ...detector }).then((v) => ({ status: 'fulfilled', value: v }), (e) => ({ status: 'rejected', reason: e }))
+    : { status: 'fulfilled', value: null };
+  if (t.status === 'rejected' || r.status === 'rejected' || d.status === 'rejected') {
+    // Free what loaded: a retry after a failed model download must not leak a tracker.
     if (t.status === 'fulfilled') t.value.dispose();
     if (r.status === 'fulfilled') await r.value?.dispose();
-    throw t.status === 'rejected' ? t.reason : r.reason;
+    throw t.status === 'rejected' ? t.reason : r.status === 'rejected' ? r.reason : d.reason;
   }
-  return new Aumotion(t.value, r.value, smoothing === false || au === false ? null : new AuSmoother(smoothing));
+  return new Aumotion(t.value, r.value, smoothing === false || au === false ? null : new AuSmoother(smoothing), d.value);
 }

@@ -21,7 +21,12 @@ avatar.addEventListener('error', (e) => showError(e.detail.message));
 avatar.addEventListener('avatarload', (e) => {
   const { missing } = e.detail;
   bars.markMissing(missing);
-  $('avatar-info').textContent = missing.length ? `This avatar cannot show: ${missing.join(', ')}.` : 'This avatar shows all 24 action units.';
+  $('avatar-info').textContent = avatar.rig?.warning // a VRM without expressions: the face cannot move
+    ?? (missing.length ? `This avatar cannot show: ${missing.join(', ')}.` : 'This avatar shows all 24 action units.');
+  // A VRM's animation downloads as a .vrma (VRM Animation); a glTF avatar's as the avatar .glb.
+  const vrm = Boolean(avatar.rig?.vrm);
+  $('dl-vrma').hidden = !vrm;
+  $('dl-glb').hidden = $('dl-glb-meshopt').hidden = vrm;
 });
 defineAumotionAvatar(); // after the listeners: the element reports a missing WebGL as it connects
 const bars = createAuBars($('au-bars'), AU_NAMES, {
@@ -161,14 +166,21 @@ const timeline = createTimeline($('timeline'), $('curve-pick'), AU_NAMES);
 
 drop.addEventListener('dragover', (e) => { e.preventDefault(); drop.classList.add('over'); });
 drop.addEventListener('dragleave', () => drop.classList.remove('over'));
-drop.addEventListener('drop', (e) => {
+drop.addEventListener('drop', async (e) => {
   e.preventDefault();
   drop.classList.remove('over');
   const file = e.dataTransfer.files[0];
   if (!file) return;
-  if (/\.(glb|gltf)$/i.test(file.name)) return loadAvatarFile(file); // an avatar dropped here is fine too
+  if (await isAvatarFile(file)) return loadAvatarFile(file); // an avatar dropped here is fine too
   processVideo(file);
 });
+
+// A .glb / .gltf / .vrm by name, or any file that starts like a GLB ("glTF": a VRM is one).
+async function isAvatarFile(file) {
+  if (/\.(glb|gltf|vrm)$/i.test(file.name)) return true;
+  const head = new Uint8Array(await file.slice(0, 4).arrayBuffer());
+  return String.fromCharCode(...head) === 'glTF';
+}
 $('video-file').addEventListener('change', () => $('video-file').files[0] && processVideo($('video-file').files[0]));
 $('cancel').addEventListener('click', () => controller?.abort());
 
@@ -246,9 +258,10 @@ function showRecordedReadout(i) {
   $('angles').textContent = Array.from(c.yawPitchRoll.subarray(i * 3, i * 3 + 3), (v) => `${v.toFixed(0)}°`).join(' / ');
 }
 
-// .glb: plain glTF (Blender, assimp, any engine) or meshopt-compressed (three.js, Babylon.js; smaller)
+// .glb: plain glTF (Blender, assimp, any engine) or meshopt-compressed (three.js, Babylon.js; smaller);
+// .vrma (shown instead of the .glb buttons while the avatar is a VRM): a VRM Animation, any VRM plays it
 for (const [id, format, options, file] of [['dl-glb', 'glb', {}, 'aumotion.glb'], ['dl-glb-meshopt', 'glb', { compress: 'meshopt' }, 'aumotion-meshopt.glb'],
-  ['dl-json', 'json', {}, 'aumotion.json'], ['dl-csv', 'csv', {}, 'aumotion.csv']]) {
+  ['dl-vrma', 'vrma', {}, 'aumotion.vrma'], ['dl-json', 'json', {}, 'aumotion.json'], ['dl-csv', 'csv', {}, 'aumotion.csv']]) {
   $(id).addEventListener('click', async () => {
     $(id).disabled = true;
     try {

@@ -11,6 +11,7 @@ import { PixelReader } from '../pixelReader.js';
 import { MAX_TAKE_FRAMES, TrackRecording } from '../trackRecording.js';
 import { openVideoFile } from '../videoFileSource.js';
 import { exportAnimationGlb } from '../animationExporter.js';
+import { exportAnimationVrma } from '../vrmaExporter.js';
 import { trackToCsv } from '../trackExport.js';
 import { copyFrame } from '../aumotionFrame.js';
 import { AuCalibration } from '../auCalibration.js';
@@ -117,8 +118,9 @@ export function createPipelineHost(post) {
 
     /**
      * Downloads of the last processed video as a Blob: 'json' (the `aumotion track` document), 'csv',
-     * or 'glb' (`avatar` bytes + the animation; `mirror` as the avatar shows it; `compress` 'none' or
-     * 'meshopt', see gltfPackaging.js); 'frames': JSON frames.
+     * 'glb' (`avatar` bytes + the animation; `mirror` as the avatar shows it; `compress` 'none' or
+     * 'meshopt', see gltfPackaging.js) or 'vrma' (a VRM Animation, vrmaExporter.js; `mirror`);
+     * 'frames': JSON frames.
      */
     async download({ format, avatar, mirror = false, compress = 'none' }) {
       if (!recording) throw new AumotionError('NO_RESULT', 'no video has been processed and no take recorded yet');
@@ -127,6 +129,10 @@ export function createPipelineHost(post) {
       if (format === 'glb') {
         const glb = await exportAnimationGlb({ avatar, frames: Array.from(recording.frames()), fps: recording.source.fps, mirror, compress });
         return new Blob([glb], { type: 'model/gltf-binary' });
+      }
+      if (format === 'vrma') {
+        const vrma = await exportAnimationVrma({ frames: Array.from(recording.frames()), fps: recording.source.fps, mirror });
+        return new Blob([vrma], { type: 'model/gltf-binary' });
       }
       if (format === 'frames') return Array.from(recording.frames());
       throw new AumotionError('BAD_ARGUMENT', `unknown download format "${format}"`);

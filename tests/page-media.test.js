@@ -1,6 +1,7 @@
-// Hardening (issue 8), the page in headless Chromium: the production build (vite build, once)
-// served with a strict Content-Security-Policy header (no eval; 'wasm-unsafe-eval' only; workers
-// from 'self' only; the page's own meta CSP applies on top).
+// The media a user drops on the page, in headless Chromium: the production build (vite build,
+// once) served with a strict Content-Security-Policy header (no eval; 'wasm-unsafe-eval' only;
+// workers from 'self' only; the page's own meta CSP applies on top). One browser session for all
+// of it (the tests share the page, its worker and the request log):
 //   - Bad videos (zero bytes, text named .mp4, an MP4 cut before its index, one cut in its frames,
 //     one cut late, audio only, MPEG-4 Part 2 and ProRes (codecs WebCodecs here cannot decode), no
 //     face, 1x1) and bad avatars (not glTF, no morph targets, truncated, 65 MiB) each show a
@@ -11,14 +12,15 @@
 //     and the worker's JS heaps and the renderer processes' RSS, sampled every few seconds.
 //   - Every request stays on the page's origin and is a GET (nothing is uploaded: camera frames and
 //     videos never leave the page), no CSP violation, no uncaught error.
+// (Good media end to end, live takes and downloads: page-e2e.test.js; no camera, no WebGL:
+// page-environment.test.js.)
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
-import { spawnSync } from 'node:child_process';
 import { mkdtempSync, readFileSync, readdirSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { writeTestAvatars } from './helpers/gltf.js';
-import { ROOT, SKIP_FFMPEG, faceFrames, samplePhoto } from './helpers/fixtures.js';
+import { ROOT, SKIP_FFMPEG, cutFile, faceFrames, ffmpeg, samplePhoto } from './helpers/fixtures.js';
 import { SKIP_CHROMIUM, launchChromium, serveRepo } from './helpers/browser.js';
 
 const CSP = "default-src 'self'; script-src 'self' 'wasm-unsafe-eval'; worker-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; media-src 'self' blob: mediastream:; connect-src 'self' data: blob:; object-src 'none'; base-uri 'none'";
@@ -26,18 +28,13 @@ const skip = SKIP_CHROMIUM || SKIP_FFMPEG;
 const MiB = 2 ** 20;
 const mb = (n) => (n / MiB).toFixed(1);
 
-function ffmpeg(args, input) {
-  const r = spawnSync('ffmpeg', ['-v', 'error', '-y', ...args], { input, maxBuffer: 1 << 28 });
-  assert.equal(r.status, 0, String(r.stderr));
-}
-
 const raw = (w, h, fps = 10) => ['-f', 'rawvideo', '-pix_fmt', 'rgba', '-s', `${w}x${h}`, '-r', String(fps), '-i', 'pipe:0'];
 
 
 /** The media and avatar files of the tests, in `dir`. */
 async function makeFiles(dir) {
   const p = (name) => join(dir, name);
-  const cut = (from, to, fraction) => { const b = readFileSync(p(from)); writeFileSync(p(to), b.subarray(0, Math.floor(b.length * fraction))); };
+  const cut = (from, to, fraction) => cutFile(p(from), p(to), fraction);
   const face = Buffer.concat(faceFrames(10));
   ffmpeg([...raw(640, 480), '-pix_fmt', 'yuv420p', p('face.mp4')], face);
   ffmpeg([...raw(640, 480), '-pix_fmt', 'yuv420p', '-movflags', '+faststart', p('face-faststart.mp4')], face);
@@ -90,12 +87,12 @@ function rendererRss(tag) {
     .reduce((sum, x) => sum + Number(/VmRSS:\s+(\d+)/.exec(x.status)?.[1] ?? 0) * 1024, 0);
 }
 
-describe('hardening: the page under a strict CSP (headless Chromium)', { skip, timeout: 600_000 }, () => {
+describe('the page under a strict CSP: bad media, a long video, nothing uploaded (headless Chromium)', { skip, timeout: 600_000 }, () => {
   let tmp, p, site, server, browser, page, origin, tag;
   const requests = [], foreign = [], nonGet = [], violations = [], consoleErrors = [], pageErrors = [], sockets = [];
 
   before(async () => {
-    tmp = mkdtempSync(join(tmpdir(), 'aumotion-hardening-page-'));
+    tmp = mkdtempSync(join(tmpdir(), 'aumotion-page-media-'));
     site = join(tmp, 'site');
     const { build } = await import('vite');
     await build({ configFile: join(ROOT, 'web', 'vite.config.js'), logLevel: 'error', build: { outDir: site, emptyOutDir: true } });
@@ -259,7 +256,7 @@ describe('hardening: the page under a strict CSP (headless Chromium)', { skip, t
     //   on this shared machine, and 256 MB is still well under the smallest leak). What this guards
     //   against is a browser media object kept per frame - a VideoFrame/VideoSample not closed
     //   (320x240 I420: 115 kB) or an RGBA copy (307 kB): 0.6-1.7 GB over the 5,400 frames. Smaller
-    //   per-frame leaks in the WASM core or onnxruntime are pinned down by hardening-soak.test.js
+    //   per-frame leaks in the WASM core or onnxruntime are pinned down by pipeline-soak.test.js
     //   (the same code in Node: RSS within 8 MB over 4,000 frames), JS ones by the worker bound.
     // Only complete samples count (the browser's memory breakdown can miss a scope now and then):
     // a bound computed on zeros would pass without measuring anything.

@@ -1,9 +1,9 @@
-// Hardening (issue 8), long runs, bounded: the whole pipeline (detector + SDM tracker + pose + AU
+// The pipeline over a long run, bounded: the whole pipeline (detector + SDM tracker + pose + AU
 // model, one thread) over 5,000 frames in Node - a face moving back and forth, every 250th frame
 // blank so that detection and re-acquisition run too - with the JS heap, the core's WASM memory
 // and the process RSS flat after a warm-up. `npm run soak` does the same for 100,000 frames
-// (tracker only); this one stays under a minute: it stops at 50 s if the machine is slow, and
-// then needs at least 2,500 frames.
+// (tracker only). (The tracker alone over 1,500 frames: tracker.test.js; the page over a
+// 10-minute video: page-media.test.js.)
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import v8 from 'node:v8';

@@ -1,10 +1,13 @@
-// Hardening (issue 8), lost and found: the tracker drops a face that leaves within a few frames and
-// re-acquires one that appears, and its fit confidence is what drives the drop; on a sudden jump
-// of the face (a fast head movement, a cut) it re-detects instead of drifting.
+// The tracker over a sequence of frames, lost and found: it keeps a face through a clip, drops a
+// face that leaves within a few frames and re-acquires one that appears, and its fit confidence is
+// what drives the drop; on a sudden jump of the face (a fast head movement, a cut) it re-detects
+// instead of drifting.
 //   Synthetic (always runs): sample6's face alone on grey (the group photo's other faces masked
 //   out), placed through known similarity transforms, so every frame's true landmarks are known.
-//   Real clips (../shared): pyfeat face_noface / noface_face, against the detector alone on each
-//   frame (the tracker reset every frame) as the reference for where a face is visible.
+//   Real clips (../shared, ffmpeg): pyfeat face_noface / noface_face, against the detector alone on
+//   each frame (the tracker reset every frame) as the reference for where a face is visible; and
+//   the face kept through single_face and three other clips, none reported on no_face.
+// (Single frames and the tracker on a synthetic clip with known motion: tracker.test.js.)
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
@@ -153,5 +156,37 @@ test('real clips: the face is dropped / re-acquired within 2 frames of where the
       // empty frames (drifts) long after the face has gone.
       assert.ok(keepAtZero.slice(cut + 3).filter(Boolean).length >= 10, `keepThreshold 0: ${line(keepAtZero)}`);
     }
+  }
+});
+
+async function faceSequence(tracker, clip) {
+  tracker.reset();
+  const seq = [];
+  for await (const f of decodeFrames(join(SHARED, 'videos', clip))) seq.push(tracker.process(f.data, f.width, f.height, f.time).face);
+  return seq;
+}
+
+const skipVideos = SKIP_SHARED || SKIP_FFMPEG;
+
+test('real clips: keeps the face, recovers after face<->no-face, reports no face on no_face', { skip: skipVideos }, async () => {
+  const tracker = await createFaceTracker();
+  const count = (s) => s.filter(Boolean).length;
+  const single = await faceSequence(tracker, 'pyfeat_testdata--single_face.mp4');
+  assert.ok(count(single) >= single.length * 0.97, `single_face: face in ${count(single)}/${single.length}`);
+  const none = await faceSequence(tracker, 'pyfeat_testdata--no_face.mp4');
+  assert.equal(count(none), 0, 'no_face: no frame reports a face');
+  // face_noface: a face, then none; noface_face: none, then a face. Each switch happens once,
+  // within a few frames, with no flicker on either side.
+  for (const [clip, startsWithFace] of [['pyfeat_testdata--face_noface.mp4', true], ['pyfeat_testdata--noface_face.mp4', false]]) {
+    const s = await faceSequence(tracker, clip);
+    let switches = 0;
+    for (let i = 1; i < s.length; i++) if (s[i] !== s[i - 1]) switches++;
+    assert.equal(s[0], startsWithFace, `${clip}: first frame`);
+    assert.ok(switches >= 1 && switches <= 3, `${clip}: ${switches} face/no-face switches`);
+    assert.ok(count(s) > 30 && count(s) < s.length - 30, `${clip}: face in ${count(s)}/${s.length}`);
+  }
+  for (const clip of ['liveportrait_driving--d0.mp4', 'spectre_mead--M003_level_1_happy_024.mp4', 'videoretalking_face--1.mp4']) {
+    const s = await faceSequence(tracker, clip);
+    assert.ok(count(s) >= s.length * 0.95, `${clip}: face in ${count(s)}/${s.length}`);
   }
 });

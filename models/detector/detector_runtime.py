@@ -1,0 +1,195 @@
+"""Python twin of web/src/faceDetector.js: letterbox + bilinear resize, onnxruntime, decode, NMS.
+Used by the evaluation; the browser module implements the same steps (tests/face-detector.test.js
+checks they agree on committed images)."""
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+IN_W, IN_H = 160, 128
+STRIDES = (8, 16, 32)
+
+
+def input_size(w, h, max_w=IN_W, max_h=IN_H):
+    """The frame is scaled to fit max_w x max_h (aspect kept), then padded to multiples of 32."""
+    s = min(max_w / w, max_h / h)
+    rw, rh = max(1, round(w * s)), max(1, round(h * s))
+    return s, rw, rh, int(math.ceil(rw / 32) * 32), int(math.ceil(rh / 32) * 32)
+
+
+def bilinear(rgb, s, rw, rh):
+    """Bilinear resample with the pixel-centre convention (as cv2.INTER_LINEAR and the JS module)."""
+    h, w = rgb.shape[:2]
+    xs = (np.arange(rw) + 0.5) / s - 0.5
+    ys = (np.arange(rh) + 0.5) / s - 0.5
+    xs = np.clip(xs, 0, w - 1)
+    ys = np.clip(ys, 0, h - 1)
+    x0 = np.floor(xs).astype(int)
+    y0 = np.floor(ys).astype(int)
+    x1 = np.minimum(x0 + 1, w - 1)
+    y1 = np.minimum(y0 + 1, h - 1)
+    fx = (xs - x0)[None, :, None]
+    fy = (ys - y0)[:, None, None]
+    a = rgb.astype(np.float32)
+    top = a[y0][:, x0] * (1 - fx) + a[y0][:, x1] * fx
+    bot = a[y1][:, x0] * (1 - fx) + a[y1][:, x1] * fx
+    return top * (1 - fy) + bot * fy
+
+
+def preprocess(rgb, max_w=IN_W, max_h=IN_H):
+    h, w = rgb.shape[:2]
+    s, rw, rh, pw, ph = input_size(w, h, max_w, max_h)
+    x = np.full((ph, pw, 3), -1.0, np.float32)
+    x[:rh, :rw] = bilinear(rgb, s, rw, rh) / 127.5 - 1.0
+    return x.transpose(2, 0, 1)[None].copy(), s
+
+
+def iou(a, b):
+    iw = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    ih = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    inter = iw * ih
+    return inter / (a[2] * a[3] + b[2] * b[3] - inter + 1e-9)
+
+
+def decode(outs, scale, threshold=0.25, nms_iou=0.45, max_faces=8):
+    """-> list of dict(box=[x, y, w, h] in frame pixels (the 68-landmark box), score, roll (radians))."""
+    dets = []
+    for o, s in zip(outs, STRIDES):
+        o = o[0]
+        logit = o[0]
+        gh, gw = logit.shape
+        p = 1 / (1 + np.exp(-logit))
+        pad = np.pad(p, 1, constant_values=0)
+        mx = np.max([pad[j:j + gh, i:i + gw] for j in range(3) for i in range(3)], 0)
+        for j, i in zip(*np.nonzero((p >= threshold) & (p >= mx))):
+            cx = (i + 0.5 + o[1, j, i]) * s
+            cy = (j + 0.5 + o[2, j, i]) * s
+            bw = math.exp(o[3, j, i]) * 4 * s
+            bh = math.exp(o[4, j, i]) * 4 * s
+            roll = math.atan2(o[6, j, i], o[5, j, i])
+            dets.append(dict(box=[(cx - bw / 2) / scale, (cy - bh / 2) / scale, bw / scale, bh / scale],
+                             score=float(p[j, i]), roll=roll, level=s))
+    dets.sort(key=lambda d: -d["score"])
+    keep = []
+    for d in dets:
+        if all(iou(d["box"], k["box"]) < nms_iou for k in keep):
+            keep.append(d)
+        if len(keep) >= max_faces:
+            break
+    return keep
+
+
+REFINE_SIZE = 96        # refinement input (pixels, square)
+CAL = (0.0029, 0.0113, 0.9423, 0.9396)   # refined upright box: centre offset (x, y in box sides), size factors (w, h)
+REFINE_FACE = 40.0      # the face's upright box side in the refinement input
+
+
+def upright_size(box, roll):
+    """Upright box (w, h) of a face whose axis-aligned box is `box` at `roll` (aspect 1)."""
+    c, s = abs(math.cos(roll)), abs(math.sin(roll))
+    side = 0.5 * (box[2] + box[3]) / (c + s)
+    return side, side
+
+
+REFINE_BELOW = 56.0     # refine a detection whose box side is under this many input pixels,
+REFINE_ROLL = 0.17      # or whose roll is over this (radians): large upright faces gain little from it
+
+
+def needs_refine(det, scale):
+    side = 0.5 * (det["box"][2] + det["box"][3]) * scale
+    return side < REFINE_BELOW or abs(det["roll"]) > REFINE_ROLL
+
+
+def with_upright(det):
+    """An unrefined detection's upright box: same centre, upright_size() sides."""
+    x, y, w, h = det["box"]
+    side, _ = upright_size(det["box"], det["roll"])
+    return dict(det, refined=False, upright=[x + w / 2 - side / 2, y + h / 2 - side / 2, side, side])
+
+
+def refine_warp(rgb, cx, cy, side, roll, size=None, face=None):
+    """The face re-sampled upright at a canonical scale: crop pixel (i, j) <- frame A @ (i, j) + t
+    (pixel-index coordinates, bilinear, black outside the frame). Returns the crop and (A, t)."""
+    size = size or REFINE_SIZE
+    face = face or REFINE_FACE
+    k = face / max(side, 1.0)
+    c, s = math.cos(roll) / k, math.sin(roll) / k
+    A = np.array([[c, -s], [s, c]], np.float64)
+    half = size / 2.0
+    t = np.array([cx - 0.5, cy - 0.5]) + A @ np.array([0.5 - half, 0.5 - half])
+    M = np.concatenate([A, t[:, None]], 1)
+    crop = cv2.warpAffine(rgb, M, (size, size), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return crop, A, t
+
+
+def refine(sess, rgb, det, size=None):
+    """Second pass on an upright, canonical-scale crop around a detection: a more accurate box and roll."""
+    size = size or REFINE_SIZE
+    x, y, w, h = det["box"]
+    cx, cy = x + w / 2, y + h / 2
+    side, _ = upright_size(det["box"], det["roll"])
+    crop, A, t = refine_warp(rgb, cx, cy, side, det["roll"], size)
+    inp = (crop.astype(np.float32) / 127.5 - 1.0).transpose(2, 0, 1)[None].copy()
+    outs = sess.run(None, {"image": inp})
+    cands = decode(outs, 1.0, threshold=0.2, max_faces=4)
+    half = size / 2.0
+    best = None
+    for q in cands:
+        qx, qy = q["box"][0] + q["box"][2] / 2, q["box"][1] + q["box"][3] / 2
+        dist = math.hypot(qx - half, qy - half)
+        if dist < 0.35 * REFINE_FACE and (best is None or q["score"] > best[1]["score"]):
+            best = (dist, q)
+    if best is None:
+        return with_upright(det)
+    q = best[1]
+    qc = np.array([q["box"][0] + q["box"][2] / 2, q["box"][1] + q["box"][3] / 2])
+    # crop continuous coords -> frame continuous coords
+    p = A @ (qc - 0.5) + t + 0.5
+    scale = math.hypot(A[0, 0], A[1, 0])
+    wu, hu = q["box"][2] * scale, q["box"][3] * scale
+    roll = det["roll"] + q["roll"]
+    # calibration (measured on landmarks/train by calibrate_refine.py): upright box vs the 68-point box
+    wu, hu = wu * CAL[2], hu * CAL[3]
+    cr, sr = math.cos(roll), math.sin(roll)
+    p = p + np.array([cr * CAL[0] * wu - sr * CAL[1] * hu, sr * CAL[0] * wu + cr * CAL[1] * hu])
+    c, s = abs(cr), abs(sr)
+    W, H = wu * c + hu * s, wu * s + hu * c
+    return dict(box=[p[0] - W / 2, p[1] - H / 2, W, H], score=det["score"], roll=roll, level=det["level"],
+                refined=True, upright=[p[0] - wu / 2, p[1] - hu / 2, wu, hu], score2=q["score"],
+                first=dict(box=list(det["box"]), roll=det["roll"]))
+
+
+ACQUIRE_MIN_SCORE = 0.3   # weaker detections are not tried: the SDM gate alone let a wristwatch through
+
+
+def acquire_starts(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE):
+    """SDM starts for FaceTracker.acquire, best first (web/src/faceDetector.js acquireStarts): each
+    detection's upright box + roll; for the best one also its unrefined box + roll and its axis-aligned
+    box upright (on landmarks/val these rescue profile, dark and rolled faces whose refined start fails)."""
+    out = []
+    for i, d in enumerate([d for d in dets if d["score"] >= min_score]):
+        out.append((d["upright"], d["roll"]))
+        if i == 0:
+            f = d.get("first", d)
+            if d.get("refined"):
+                out.append((with_upright(dict(f, level=0))["upright"], f["roll"]))
+            out.append((list(f["box"]), 0.0))
+    return out[:max_starts]
+
+
+class OnnxDetector:
+    def __init__(self, path, threshold=0.25):
+        import onnxruntime as ort
+        o = ort.SessionOptions()
+        o.intra_op_num_threads = 1
+        o.inter_op_num_threads = 1
+        self.sess = ort.InferenceSession(str(path), sess_options=o, providers=["CPUExecutionProvider"])
+        self.threshold = threshold
+
+    def __call__(self, rgb, threshold=None, max_w=IN_W, max_h=IN_H, refine_top=1):
+        x, s = preprocess(rgb, max_w, max_h)
+        outs = self.sess.run(None, {"image": x})
+        dets = decode(outs, s, self.threshold if threshold is None else threshold)
+        return [refine(self.sess, rgb, d) if i < refine_top and needs_refine(d, s) else with_upright(d) for i, d in enumerate(dets)]

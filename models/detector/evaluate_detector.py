@@ -1,0 +1,383 @@
+#!/usr/bin/env python3
+"""Evaluates the face detector against MediaPipe (its detector, via the Face Landmarker) and the Haar
+cascade it replaces, on the same images; writes models/face_detector.metrics.json.
+
+    python3 models/detector/evaluate_detector.py                    # all sets
+    python3 models/detector/evaluate_detector.py --sets lm_val,lm_val_tight --no-haar
+
+Needs ../shared/data, the teacher cache (models/detector/teacher_labels.py) and the native core
+(bash wasm/build-native.sh) for the Haar path and the SDM gate.
+
+Sets (all held out from training): lm_val (300-W LFPW-test 256 px crops), lm_val_tight (landmark box +
+5 %, forehead cut), lm_val640 (crop scaled into a 640x480 frame), lm_val_small (face = 10 % of a 640x480
+frame height, over a face-free frame), lm_val_rot (rolled +-30/45 deg), lm_val_dark / lm_val_tight_dark
+(brightness x0.35, sensor noise, JPEG q35), lm_val_yaw (|yaw| > ~25 deg subset), expr / utk (evaluation
+split), video (evaluation clips, every 4th frame; frames without a MediaPipe face count for false
+positives only).
+
+Ground truth: the 68-landmark box (hand labels on landmarks/val; elsewhere MediaPipe's mesh mapped to the
+68 points, with the padded retry for tight crops). A detection hits a face when IoU >= 0.3, or its centre
+lies in the face box and sqrt(area) ratio is within [0.5, 2] (the criterion of models/tools/eval_detector.py;
+Haar's box is not the landmark box). Recall = faces hit; FP/image = detections hitting no face.
+"SDM-gated": a detection counts only when the SDM fit from it passes the model's acquire threshold
+(the tracker's rule), the fit started from the 68-landmark-box prior (ours, MediaPipe) or the detector
+prior (Haar) as faceTracker.fitBox does, rotated by our roll estimate.
+"""
+import argparse
+import json
+import math
+import pickle
+import struct
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+sys.path.insert(0, str(HERE.parent / "tools"))
+from common import CACHE, ROOT, SHARED, read_rgb  # noqa: E402
+from detector_runtime import ACQUIRE_MIN_SCORE, OnnxDetector, acquire_starts  # noqa: E402
+from mp68 import mp_to_68, pick_face  # noqa: E402
+
+MODEL = ROOT / "models" / "face_detector.onnx"
+OUT = ROOT / "models" / "face_detector.metrics.json"
+ALL_SETS = "lm_val,lm_val_tight,lm_val640,lm_val_small,lm_val_rot,lm_val_dark,lm_val_tight_dark,lm_val_yaw,expr,utk,video"
+
+
+def box68(p):
+    x0, y0 = p.min(0)
+    x1, y1 = p.max(0)
+    return [float(x0), float(y0), float(x1 - x0), float(y1 - y0)]
+
+
+def iou(a, b):
+    iw = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    ih = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    inter = iw * ih
+    return inter / (a[2] * a[3] + b[2] * b[3] - inter + 1e-9)
+
+
+def hits(det, gt):
+    if iou(det, gt) >= 0.3:
+        return True
+    cx, cy = det[0] + det[2] / 2, det[1] + det[3] / 2
+    inside = gt[0] <= cx <= gt[0] + gt[2] and gt[1] <= cy <= gt[1] + gt[3]
+    r = math.sqrt(det[2] * det[3]) / max(1e-6, math.sqrt(gt[2] * gt[3]))
+    return inside and 0.5 <= r <= 2.0
+
+
+def degrade_dark(rgb, seed):
+    rng = np.random.default_rng(seed)
+    x = rgb.astype(np.float32) * 0.35
+    x = x + rng.normal(0, 1, x.shape) * (2.0 + 1.2 * np.sqrt(x))   # read + shot noise
+    x = np.clip(x, 0, 255).astype(np.uint8)
+    ok, enc = cv2.imencode(".jpg", x[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 35])
+    return cv2.imdecode(enc, cv2.IMREAD_COLOR)[..., ::-1].copy()
+
+
+def tight_crop(rgb, pts):
+    """Landmark box + 5 % left/right/bottom, top at the brows (forehead cut)."""
+    x0, y0 = pts.min(0)
+    x1, y1 = pts.max(0)
+    w, h = x1 - x0, y1 - y0
+    a, b = int(round(x0 - 0.05 * w)), int(round(y0))
+    c, d = int(round(x1 + 0.05 * w)), int(round(y1 + 0.05 * h))
+    H, W = rgb.shape[:2]
+    a, b, c, d = max(0, a), max(0, b), min(W, c), min(H, d)
+    return rgb[b:d, a:c].copy(), pts - np.array([a, b], np.float32)
+
+
+def yaw_proxy(p):
+    """Approximate |yaw| in degrees from the nose tip's position between the jaw ends."""
+    r = (p[30, 0] - p[0, 0]) / max(1e-6, p[16, 0] - p[0, 0])
+    return math.degrees(math.asin(float(np.clip(2 * r - 1, -1, 1))))
+
+
+def face_free_frame():
+    cap = cv2.VideoCapture(str(SHARED / "videos" / "pyfeat_testdata--no_face.mp4"))
+    ok, bgr = cap.read()
+    cap.release()
+    return cv2.resize(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), (640, 480))
+
+
+def load_labels(name):
+    return pickle.load(open(CACHE / "labels" / f"{name}.pkl", "rb"))
+
+
+def build_sets(names):
+    """-> {set: [dict(rgb, gts=[box], pts=[68x2] or None, mp=cached MediaPipe faces or None)]}"""
+    sets = {}
+    val = load_labels("lm_val") if any(n.startswith("lm_val") for n in names) else []
+    for it in val:
+        it["rgb"] = read_rgb(it["path"])
+    for name in names:
+        items = []
+        if name == "lm_val":
+            items = [dict(rgb=it["rgb"], pts=[it["pts68"]], mp=it["mp"]) for it in val]
+        elif name == "lm_val_yaw":
+            items = [dict(rgb=it["rgb"], pts=[it["pts68"]], mp=it["mp"]) for it in val if abs(yaw_proxy(it["pts68"])) > 25]
+        elif name in ("lm_val_tight", "lm_val_tight_dark"):
+            for k, it in enumerate(val):
+                crop, p = tight_crop(it["rgb"], it["pts68"])
+                if name.endswith("dark"):
+                    crop = degrade_dark(crop, k)
+                items.append(dict(rgb=crop, pts=[p]))
+        elif name == "lm_val_dark":
+            items = [dict(rgb=degrade_dark(it["rgb"], k), pts=[it["pts68"]]) for k, it in enumerate(val)]
+        elif name == "lm_val640":
+            for it in val:
+                s = 480.0 / it["rgb"].shape[0]
+                big = cv2.resize(it["rgb"], (480, 480), interpolation=cv2.INTER_LINEAR)
+                frame = cv2.copyMakeBorder(big, 0, 0, 80, 80, cv2.BORDER_CONSTANT, value=(90, 90, 90))
+                p = (it["pts68"] + 0.5) * s - 0.5 + np.array([80, 0], np.float32)
+                items.append(dict(rgb=frame, pts=[p]))
+        elif name == "lm_val_small":
+            bg = face_free_frame()
+            rng = np.random.default_rng(1)
+            for it in val:
+                p = it["pts68"]
+                h68 = p[:, 1].max() - p[:, 1].min()
+                s = 48.0 / h68                    # 68-point box = 10 % of 480
+                small = cv2.resize(it["rgb"], None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+                frame = bg.copy()
+                oy, ox = int(rng.uniform(0, 480 - small.shape[0])), int(rng.uniform(0, 640 - small.shape[1]))
+                frame[oy:oy + small.shape[0], ox:ox + small.shape[1]] = small
+                items.append(dict(rgb=frame, pts=[(p + 0.5) * s - 0.5 + np.array([ox, oy], np.float32)]))
+        elif name == "lm_val_rot":
+            for k, it in enumerate(val):
+                ang = [30, -30, 45, -45][k % 4]
+                h, w = it["rgb"].shape[:2]
+                side = int(math.ceil(max(h, w) * 1.42))
+                M = cv2.getRotationMatrix2D((w / 2, h / 2), ang, 1.0)
+                M[:, 2] += [(side - w) / 2, (side - h) / 2]
+                mean = [int(v) for v in it["rgb"].reshape(-1, 3).mean(0)]
+                img = cv2.warpAffine(it["rgb"], M, (side, side), flags=cv2.INTER_LINEAR, borderValue=mean)
+                p = it["pts68"] @ M[:, :2].T + M[:, 2]
+                items.append(dict(rgb=img, pts=[p.astype(np.float32)], roll=ang))
+        elif name in ("expr", "utk", "video"):
+            lab = [it for it in load_labels(name) if it["split"] == "eval"]
+            cache = {}
+            for it in lab:
+                if name == "video":
+                    if it["path"] not in cache:
+                        cap = cv2.VideoCapture(it["path"])
+                        fr = []
+                        while True:
+                            ok, bgr = cap.read()
+                            if not ok:
+                                break
+                            fr.append(bgr)
+                        cap.release()
+                        cache = {it["path"]: fr}
+                    rgb = cv2.cvtColor(cache[it["path"]][it["frame"]], cv2.COLOR_BGR2RGB)
+                    gts = [mp_to_68(m) for m in it["mp"]]       # video: MediaPipe is the reference
+                else:
+                    rgb = read_rgb(it["path"])
+                    gts = [mp_to_68(m) for m in it["teacher"]]
+                    if not gts:
+                        continue                               # no label at all: excluded (counted)
+                items.append(dict(rgb=rgb, pts=gts, mp=it["mp"], clip=Path(it["path"]).stem if name == "video" else None))
+        else:
+            raise SystemExit(f"unknown set {name}")
+        for d in items:
+            d["gts"] = [box68(p) for p in d["pts"]]
+        sets[name] = items
+    return sets
+
+
+class SdmGate:
+    def __init__(self):
+        import native
+        from train_sdm import apply_sim, parse_model, place_in_box, similarity
+        self.similarity, self.apply_sim = similarity, apply_sim
+        data = (ROOT / "models" / "sdm68.bin").read_bytes()
+        self.mean, self.priors, _ = parse_model(data)
+        off = len(data) - 4 - 68 * 128 * 4 - 16
+        self.threshold = struct.unpack_from("<ffff", data, off)[3]
+        self.model = native.Model(data)
+        self.place = place_in_box
+        self.native = native
+
+    def init(self, box, prior, roll=0.0, upright=None):
+        if upright is not None:   # the upright 68-point box, rolled about its centre
+            cx, cy = upright[0] + upright[2] / 2, upright[1] + upright[3] / 2
+            up = self.place(self.mean, np.array(upright, np.float32), self.priors[prior])
+            R = np.array([[math.cos(roll), -math.sin(roll)], [math.sin(roll), math.cos(roll)]], np.float32)
+            return ((up - [cx, cy]) @ R.T + [cx, cy]).astype(np.float32)
+        if abs(roll) < math.radians(10):
+            return self.place(self.mean, np.array(box, np.float32), self.priors[prior])
+        # the upright landmark box of a face whose rolled box is `box` (mean-shape aspect)
+        c, s = abs(math.cos(roll)), abs(math.sin(roll))
+        mw = np.ptp(self.mean[:, 0]) / np.ptp(self.mean[:, 1])
+        hh = 0.5 * (box[2] / (mw * c + s) + box[3] / (mw * s + c))
+        ww = mw * hh
+        cx, cy = box[0] + box[2] / 2, box[1] + box[3] / 2
+        up = self.place(self.mean, np.array([cx - ww / 2, cy - hh / 2, ww, hh], np.float32), self.priors[prior])
+        R = np.array([[math.cos(roll), -math.sin(roll)], [math.sin(roll), math.cos(roll)]], np.float32)
+        return ((up - [cx, cy]) @ R.T + [cx, cy]).astype(np.float32)
+
+    def fit(self, gray, box, prior=0, roll=0.0, upright=None, refits=0):
+        """SDM fit from a box; `refits` more fits from the fitted shape while it is below the threshold
+        (FaceTracker::acquire does 2: what the pipeline runs for our detections)."""
+        shape, conf = self.model.fit(gray, self.init(box, prior, roll, upright))
+        for _ in range(refits):
+            if conf >= self.threshold:
+                break
+            a, b, tx, ty = self.similarity(self.mean, shape)
+            shape, conf = self.model.fit(gray, self.apply_sim(np.array([a, b, tx, ty], np.float32), self.mean).astype(np.float32))
+        return shape, conf
+
+
+def nme(shape, gt):
+    return float(np.linalg.norm(shape - gt, axis=1).mean() / np.linalg.norm(gt[36] - gt[45]))
+
+
+class MediaPipe:
+    def __init__(self):
+        from teacher_labels import MP
+        self.mp = MP()
+
+    def __call__(self, rgb):
+        return self.mp(np.ascontiguousarray(rgb))
+
+
+def score(dets, gts):
+    """-> (hit per gt [bool], fp count, matched det per gt)."""
+    hit = [False] * len(gts)
+    match = [None] * len(gts)
+    fp = 0
+    for d in dets:
+        best = max(range(len(gts)), key=lambda g: iou(d, gts[g]), default=None)
+        ok = [g for g in range(len(gts)) if hits(d, gts[g])]
+        if ok:
+            g = max(ok, key=lambda g: iou(d, gts[g]))
+            if not hit[g]:
+                hit[g], match[g] = True, d
+        else:
+            fp += 1
+    return hit, fp, match
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sets", default=ALL_SETS)
+    ap.add_argument("--model", default=str(MODEL))
+    ap.add_argument("--threshold", type=float, default=0.25)
+    ap.add_argument("--no-haar", action="store_true")
+    ap.add_argument("--no-mp", action="store_true")
+    ap.add_argument("--limit", type=int, default=0, help="at most this many images per set (0: all)")
+    ap.add_argument("--out", default=str(OUT))
+    args = ap.parse_args()
+    import native
+    det = OnnxDetector(args.model, args.threshold)
+    gate = SdmGate()
+    haar = None if args.no_haar else native.Detector((ROOT / "models" / "face_detector.bin").read_bytes())
+    mp = None if args.no_mp else MediaPipe()
+    names = args.sets.split(",")
+    sets = build_sets(names)
+    results = {"model": Path(args.model).name, "threshold": args.threshold, "sdm_acquire_threshold": gate.threshold,
+               "criterion": "IoU>=0.3 or (centre inside, size ratio 0.5-2) against the 68-landmark box", "sets": {}}
+    ms_ours = []
+    for name in names:
+        items = sets[name][:args.limit] if args.limit else sets[name]
+        acc = {k: dict(hit=0, fp=0, fp_gated=0, hit_gated=0, ious=[], nme=[]) for k in ("ours", "mediapipe", "haar")}
+        n_faces = sum(len(d["gts"]) for d in items)
+        t_set = time.time()
+        for k, d in enumerate(items):
+            rgb, gts = d["rgb"], d["gts"]
+            gray = native.rgb_to_gray(rgb)
+            H, W = rgb.shape[:2]
+            # ours
+            t = time.perf_counter()
+            ours = det(rgb)
+            ms_ours.append((time.perf_counter() - t) * 1000) if (W, H) == (640, 480) else None
+            methods = {"ours": [(o["box"], o["roll"], o["upright"]) for o in ours]}
+            starts = acquire_starts(ours)
+            # which detection each start belongs to (the best detection has up to 3 starts)
+            owner = []
+            for i, o in enumerate([o for o in ours if o["score"] >= ACQUIRE_MIN_SCORE]):
+                owner += [i] * (1 if i else (3 if o.get("refined") else 2))
+            if mp is not None:
+                faces = d["mp"] if d.get("mp") is not None else mp(rgb)
+                methods["mediapipe"] = [(box68(mp_to_68(f)), 0.0, None) for f in faces]
+            if haar is not None:
+                methods["haar"] = [(list(map(float, r[:4])), 0.0, None) for r in haar.detect(gray)]
+            for meth, dl in methods.items():
+                a = acc[meth]
+                hit, fp, match = score([b for b, _, _ in dl], gts)
+                a["hit"] += sum(hit)
+                a["fp"] += fp
+                a["ious"] += [iou(m, g) for m, g in zip(match, gts) if m is not None]
+                if meth == "mediapipe":
+                    continue   # MediaPipe's own landmarker decides; no SDM gate
+                # SDM gate: ours as FaceTracker.acquire tries acquire_starts() (a detection is accepted when
+                # one of its starts passes); Haar as process() fits each box with the detector prior
+                gated = []
+                tries = [(up, roll, i) for (up, roll), i in zip(starts, owner)] if meth == "ours" else [(b, 0.0, i) for i, (b, _, _) in enumerate(dl)]
+                done = set()
+                for b, roll, i in tries:
+                    if i in done:
+                        continue
+                    if meth == "ours":
+                        shape, conf = gate.fit(gray, b, prior=0, roll=roll, upright=b, refits=2)
+                    else:
+                        shape, conf = gate.fit(gray, b, prior=1)
+                    cx, cy = shape[:, 0].mean(), shape[:, 1].mean()
+                    eye = np.linalg.norm(shape[45] - shape[36])
+                    if conf >= gate.threshold and 0 <= cx < W and 0 <= cy < H and eye >= 10:
+                        gated.append((box68(shape), shape))
+                        done.add(i)
+                hitg, fpg, _ = score([g for g, _ in gated], gts)
+                a["hit_gated"] += sum(hitg)
+                a["fp_gated"] += fpg
+                # NME of the fit from the detection matching each labelled face (hand labels only)
+                if name.startswith("lm_val"):
+                    for g, gt_pts in zip(gts, d["pts"]):
+                        cand = [(b, r, u) for b, r, u in dl if hits(b, g)]
+                        if cand:
+                            b, r, u = max(cand, key=lambda br: iou(br[0], g))
+                            shape, _ = gate.fit(gray, b, prior=0 if meth == "ours" else 1, roll=r, upright=u, refits=2 if meth == "ours" else 0)
+                            a["nme"].append(nme(shape, gt_pts))
+            # MediaPipe NME (its mesh mapped to 68 points) where hand labels exist
+            if mp is not None and name.startswith("lm_val"):
+                faces = d["mp"] if d.get("mp") is not None else mp(rgb)
+                for g, gt_pts in zip(gts, d["pts"]):
+                    cand = [f for f in faces if hits(box68(mp_to_68(f)), g)]
+                    if cand:
+                        acc["mediapipe"]["nme"].append(nme(mp_to_68(cand[0]), gt_pts))
+        row = {"images": len(items), "faces": n_faces}
+        for meth, a in acc.items():
+            if meth == "mediapipe" and mp is None or meth == "haar" and haar is None:
+                continue
+            r = {"recall": a["hit"] / max(1, n_faces), "missed": n_faces - a["hit"], "fp_per_image": a["fp"] / max(1, len(items))}
+            if a["ious"]:
+                r["mean_iou"] = float(np.mean(a["ious"]))
+            if meth != "mediapipe":
+                r["recall_sdm_gated"] = a["hit_gated"] / max(1, n_faces)
+                r["fp_per_image_sdm_gated"] = a["fp_gated"] / max(1, len(items))
+            if a["nme"]:
+                r["nme_fit_from_box"] = float(np.mean(a["nme"])) if meth != "mediapipe" else None
+                r["nme_median"] = float(np.median(a["nme"]))
+                if meth == "mediapipe":
+                    r["nme_mesh_mapped_to_68"] = float(np.mean(a["nme"]))
+                r["nme_faces"] = len(a["nme"])
+            row[meth] = r
+        results["sets"][name] = row
+        print(f"{name} ({len(items)} images, {n_faces} faces, {time.time()-t_set:.0f}s): " + "; ".join(
+            f"{m} recall {row[m]['recall']:.3f} fp {row[m]['fp_per_image']:.3f}" +
+            (f" gated {row[m]['recall_sdm_gated']:.3f}/{row[m]['fp_per_image_sdm_gated']:.3f}" if 'recall_sdm_gated' in row[m] else "") +
+            (f" nme {row[m].get('nme_fit_from_box') or row[m].get('nme_mesh_mapped_to_68'):.4f}" if row[m].get('nme_faces') else "")
+            for m in ("ours", "mediapipe", "haar") if m in row), flush=True)
+    if ms_ours:
+        results["python_ort_ms_640x480"] = {"median": float(np.median(ms_ours)), "frames": len(ms_ours),
+                                           "note": "onnxruntime (Python, 1 thread) incl. resize+decode; the browser figure is in the model card"}
+    Path(args.out).write_text(json.dumps(results, indent=1))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

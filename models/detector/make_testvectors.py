@@ -1,0 +1,66 @@
+#!/usr/bin/env python3
+"""Test vectors for tests/face-detector.test.js: the Python twin's detections (detector_runtime.py) on
+LCG-noise frames with a face from the npm-shipped demo photos pasted in; the JS module must agree.
+
+    python3 models/detector/make_testvectors.py      # -> models/face_detector.testvectors.json
+"""
+import base64
+import json
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from common import ROOT, read_rgb  # noqa: E402
+from detector_runtime import OnnxDetector  # noqa: E402
+
+
+def lcg_frame(seed, w, h):
+    s = seed & 0xFFFFFFFF
+    out = np.empty(w * h * 4, np.uint8)
+    for i in range(out.size):
+        s = (s * 1664525 + 1013904223) & 0xFFFFFFFF
+        out[i] = 255 if (i & 3) == 3 else int(s / 4294967296 * 256)
+    # the JS loop draws a value for every byte, alpha included
+    return out.reshape(h, w, 4)[..., :3].copy()
+
+
+def main():
+    ref = json.loads((HERE / "sample_faces.json").read_text())
+    det = OnnxDetector(ROOT / "models" / "face_detector.onnx")
+    cases = []
+    for k, (rel, im) in enumerate(list(ref["images"].items())[:4]):
+        f = im["faces"][0]
+        x, y, w, h = f["box"]
+        cx, cy = int(round(x - 0.5 * w)), int(round(y - 0.6 * h))
+        cw, ch = int(round(2 * w)), int(round(2.2 * h))
+        rgb = read_rgb(ROOT / rel)
+        cx, cy = max(0, cx), max(0, cy)
+        face = rgb[cy:cy + ch, cx:cx + cw]
+        face = cv2.resize(face, (150, int(round(150 * face.shape[0] / face.shape[1]))), interpolation=cv2.INTER_AREA)
+        W, H = 640, 480
+        frame = lcg_frame(k + 11, W, H)
+        at = (40 + 130 * k, 60 + 40 * k)
+        face = face[:H - at[1], :W - at[0]]
+        scale_ok = face.shape[0] + at[1] <= H and face.shape[1] + at[0] <= W
+        if not scale_ok:
+            continue
+        frame[at[1]:at[1] + face.shape[0], at[0]:at[0] + face.shape[1]] = face
+        dets = det(frame)
+        # the crop as PNG, so both sides see the same pixels (JPEG decoders differ by a few levels)
+        ok, png = cv2.imencode(".png", np.ascontiguousarray(face[..., ::-1]))
+        cases.append({"photo": rel, "crop": [cx, cy, int(face.shape[1]), int(face.shape[0])], "width": W, "height": H,
+                      "png": base64.b64encode(png.tobytes()).decode(),
+                      "seed": k + 11, "at": list(at),
+                      "python": [{"box": [round(float(v), 2) for v in d["box"]], "score": round(d["score"], 4),
+                                  "roll": round(d["roll"], 4), "refined": bool(d["refined"])} for d in dets]})
+        print(rel, cases[-1]["python"][:1])
+    (ROOT / "models" / "face_detector.testvectors.json").write_text(json.dumps(
+        {"description": "Python twin detections (models/detector/make_testvectors.py)", "cases": cases}, indent=1))
+
+
+if __name__ == "__main__":
+    main()

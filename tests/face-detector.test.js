@@ -1,0 +1,251 @@
+// The CNN face detector (web/src/faceDetector.js + models/face_detector.onnx) on data a fresh clone has:
+// the npm-shipped face-api demo photos (MIT) with reference faces in models/detector/sample_faces.json
+// (MediaPipe's mesh mapped to the 68-point box, see models/detector/sample_faces.py). Checks recall on
+// tight crops and on rotated / dark versions made from them, box accuracy, no detections on face-free
+// images and agreement with the Python twin (models/face_detector.testvectors.json). Its time per
+// frame is measured in `npm run bench`, not here.
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import { readFileSync, statSync } from 'node:fs';
+import { spawnSync } from 'node:child_process';
+import { join } from 'node:path';
+import jpeg from 'jpeg-js';
+import { PNG } from 'pngjs';
+import { createFaceDetector, detectorInputSize, acquireStarts } from '../web/src/faceDetector.js';
+import { createFaceTracker } from '../web/src/faceTracker.js';
+import { ROOT, warpFrame, HAVE_FFMPEG, SKIP_FFMPEG } from './helpers/fixtures.js';
+
+const REF = JSON.parse(readFileSync(join(ROOT, 'models', 'detector', 'sample_faces.json'), 'utf8'));
+const VECTORS = JSON.parse(readFileSync(join(ROOT, 'models', 'face_detector.testvectors.json'), 'utf8'));
+const detector = await createFaceDetector({ threads: 1 });
+const tracker = await createFaceTracker();
+
+const photos = new Map();
+function photo(rel) {
+  if (!photos.has(rel)) photos.set(rel, jpeg.decode(readFileSync(join(ROOT, rel)), { useTArray: true, formatAsRGBA: true }));
+  return photos.get(rel);
+}
+const FACES = Object.entries(REF.images).flatMap(([rel, im]) => im.faces.map((f) => ({ rel, ...f })));
+
+function crop(img, x, y, w, h) {
+  x = Math.max(0, Math.round(x)); y = Math.max(0, Math.round(y));
+  w = Math.min(img.width - x, Math.round(w)); h = Math.min(img.height - y, Math.round(h));
+  const data = new Uint8Array(w * h * 4);
+  for (let j = 0; j < h; j++) data.set(img.data.subarray(((y + j) * img.width + x) * 4, ((y + j) * img.width + x + w) * 4), j * w * 4);
+  return { width: w, height: h, data, x, y };
+}
+
+/** The evaluation's tight crop: landmark box + 5 % left/right/bottom, top at the brows (forehead cut). */
+function tightCrop(img, [x, y, w, h]) {
+  return crop(img, x - 0.05 * w, y, w * 1.1, h * 1.05);
+}
+
+function iou(a, b) {
+  const iw = Math.max(0, Math.min(a[0] + a[2], b[0] + b[2]) - Math.max(a[0], b[0]));
+  const ih = Math.max(0, Math.min(a[1] + a[3], b[1] + b[3]) - Math.max(a[1], b[1]));
+  return iw * ih / (a[2] * a[3] + b[2] * b[3] - iw * ih);
+}
+
+/** The evaluation's hit (models/detector/evaluate_detector.py): IoU >= 0.3, or centre inside and size ratio 0.5-2. */
+function hits(d, g) {
+  if (iou(d, g) >= 0.3) return true;
+  const cx = d[0] + d[2] / 2, cy = d[1] + d[3] / 2, r = Math.sqrt((d[2] * d[3]) / (g[2] * g[3]));
+  return cx >= g[0] && cx <= g[0] + g[2] && cy >= g[1] && cy <= g[1] + g[3] && r >= 0.5 && r <= 2;
+}
+
+function lcg(seed) {
+  let s = seed >>> 0;
+  return () => ((s = (Math.imul(s, 1664525) + 1013904223) >>> 0) / 4294967296);
+}
+
+/** Brightness x0.35, read + shot noise, JPEG q35 (the evaluation's "dark" degradation). */
+function darken(img, seed = 1) {
+  const r = lcg(seed), out = new Uint8Array(img.data.length);
+  for (let i = 0; i < out.length; i += 4) {
+    for (let c = 0; c < 3; c++) {
+      const v = img.data[i + c] * 0.35;
+      const g = Math.sqrt(-2 * Math.log(r() + 1e-12)) * Math.cos(2 * Math.PI * r());
+      out[i + c] = Math.max(0, Math.min(255, Math.round(v + g * (2 + 1.2 * Math.sqrt(v)))));
+    }
+    out[i + 3] = 255;
+  }
+  const enc = jpeg.encode({ width: img.width, height: img.height, data: out }, 35);
+  return { ...jpeg.decode(enc.data, { useTArray: true, formatAsRGBA: true }) };
+}
+
+test('the model is small and the references load', () => {
+  assert.ok(statSync(join(ROOT, 'models', 'face_detector.onnx')).size < 512 * 1024, 'model < 512 KB');
+  assert.ok(FACES.length >= 15, `reference faces: ${FACES.length}`);
+  assert.deepEqual(detectorInputSize(640, 480), { s: 0.25, rw: 160, rh: 120, pw: 160, ph: 128 });
+});
+
+test('agrees with the Python twin (models/detector/detector_runtime.py) on the same pixels', async () => {
+  // VECTORS.cases: deterministic LCG frames with a face crop (PNG: the same pixels on both sides) pasted in
+  assert.ok(VECTORS.cases.length >= 3);
+  for (const c of VECTORS.cases) {
+    const face = PNG.sync.read(Buffer.from(c.png, 'base64'));
+    const W = c.width, H = c.height, data = new Uint8Array(W * H * 4);
+    const r = lcg(c.seed);
+    for (let i = 0; i < data.length; i++) { const v = Math.floor(r() * 256); data[i] = (i & 3) === 3 ? 255 : v; } // one draw per byte, as make_testvectors.py
+    for (let j = 0; j < face.height; j++) data.set(face.data.subarray(j * face.width * 4, (j + 1) * face.width * 4), ((c.at[1] + j) * W + c.at[0]) * 4);
+    const dets = await detector.detect(data, W, H);
+    assert.ok(dets.length >= 1, `${c.photo}: a face`);
+    const want = c.python[0], got = dets[0];
+    for (let k = 0; k < 4; k++) assert.ok(Math.abs(got.box[k] - want.box[k]) <= 0.02 * want.box[2] + 0.5, `${c.photo} box[${k}] ${got.box[k].toFixed(2)} vs Python ${want.box[k].toFixed(2)}`);
+    assert.ok(Math.abs(got.score - want.score) < 0.02, `score ${got.score} vs ${want.score}`);
+    assert.ok(Math.abs(got.roll - want.roll) < 0.03, `roll ${got.roll} vs ${want.roll}`);
+    assert.equal(got.refined, want.refined);
+  }
+});
+
+test('finds every tight-cropped face (forehead cut), with an accurate landmark box', async () => {
+  let hit = 0;
+  const ious = [];
+  for (const f of FACES) {
+    const c = tightCrop(photo(f.rel), f.box);
+    const gt = [f.box[0] - c.x, f.box[1] - c.y, f.box[2], f.box[3]];
+    const dets = await detector.detect(c.data, c.width, c.height);
+    const best = Math.max(0, ...dets.map((d) => iou(d.box, gt)));
+    if (best >= 0.5) hit++;
+    ious.push(best);
+  }
+  const mean = ious.reduce((a, b) => a + b, 0) / ious.length;
+  assert.ok(hit >= FACES.length - 1, `tight crops: ${hit}/${FACES.length} found with IoU >= 0.5`);
+  assert.ok(mean >= 0.65, `mean IoU with the reference landmark box ${mean.toFixed(3)}`);
+});
+
+test('finds faces rolled by +-30 deg and estimates the roll', async (t) => {
+  let hit = 0, n = 0;
+  const rollErr = [];
+  for (const [k, f] of FACES.entries()) {
+    const img = photo(f.rel);
+    const side = 2.2 * Math.max(f.box[2], f.box[3]);
+    const cx = f.box[0] + f.box[2] / 2, cy = f.box[1] + f.box[3] / 2;
+    const angle = (k % 2 ? 30 : -30) * Math.PI / 180;
+    const S = Math.round(side), a = Math.cos(angle), b = Math.sin(angle);
+    // frame -> source: rotate about the output centre by `angle`, centred on the face
+    const tx = cx - (a * S / 2 - b * S / 2), ty = cy - (b * S / 2 + a * S / 2);
+    const data = warpFrame(img, { a, b, tx, ty }, S, S);
+    const dets = await detector.detect(data, S, S);
+    n++;
+    const d = dets.find((q) => Math.hypot(q.box[0] + q.box[2] / 2 - S / 2, q.box[1] + q.box[3] / 2 - S / 2) < 0.3 * f.box[2]);
+    if (!d) continue;
+    hit++;
+    const eyeRoll = Math.atan2(f.eyes[1][1] - f.eyes[0][1], f.eyes[1][0] - f.eyes[0][0]);
+    // the frame is the source rotated by -angle
+    let e = d.roll - (eyeRoll - angle);
+    e = Math.atan2(Math.sin(e), Math.cos(e));
+    rollErr.push(Math.abs(e) * 180 / Math.PI);
+  }
+  rollErr.sort((x, y) => x - y);
+  assert.ok(hit >= n - 1, `rolled faces found: ${hit}/${n}`);
+  t.diagnostic(`median roll error ${rollErr[rollErr.length >> 1]?.toFixed(1)} deg over ${rollErr.length} faces`);
+  assert.ok(rollErr[rollErr.length >> 1] < 15, `median roll error ${rollErr[rollErr.length >> 1]?.toFixed(1)} deg`);
+});
+
+test('finds dark, noisy, JPEG-damaged faces', async () => {
+  let hit = 0;
+  for (const [k, f] of FACES.entries()) {
+    const img = photo(f.rel);
+    const c = crop(img, f.box[0] - 0.5 * f.box[2], f.box[1] - 0.6 * f.box[3], 2 * f.box[2], 2 * f.box[3]);
+    const dark = darken(c, k + 1);
+    const gt = [f.box[0] - c.x, f.box[1] - c.y, f.box[2], f.box[3]];
+    const dets = await detector.detect(dark.data, dark.width, dark.height);
+    if (dets.some((d) => hits(d.box, gt))) hit++;
+  }
+  assert.ok(hit >= FACES.length - 1, `dark faces found: ${hit}/${FACES.length}`);
+});
+
+test('no face acquired in face-free images: noise, gradients, photo regions without a face (raw detections rejected by the SDM gate)', async (t) => {
+  const frames = [];
+  const r = lcg(7), noise = new Uint8Array(640 * 480 * 4);
+  for (let i = 0; i < noise.length; i++) noise[i] = (i & 3) === 3 ? 255 : Math.floor(r() * 256);
+  frames.push(['uniform noise', { width: 640, height: 480, data: noise }]);
+  const grad = new Uint8Array(640 * 480 * 4);
+  for (let i = 0; i < 640 * 480; i++) { const x = i % 640, y = (i / 640) | 0; grad.set([x * 0.4, y * 0.5, 128 + 0.2 * (x - y), 255], i * 4); }
+  frames.push(['gradient', { width: 640, height: 480, data: grad }]);
+  // 480x360 windows of the photos that stay clear of every reference face (grown 2x)
+  for (const [rel, im] of Object.entries(REF.images)) {
+    const img = photo(rel);
+    for (let y = 0; y + 360 <= im.height; y += 300) {
+      for (let x = 0; x + 480 <= im.width; x += 360) {
+        const clear = im.faces.every(({ box: [bx, by, bw, bh] }) => bx + 1.5 * bw < x || bx - 0.5 * bw > x + 480 || by + 1.5 * bh < y || by - 1.0 * bh > y + 360);
+        if (clear && y > 0.3 * im.height) frames.push([`${rel.split('/').pop()} @${x},${y}`, crop(img, x, y, 480, 360)]);
+      }
+    }
+  }
+  const found = [], acquired = [];
+  let raw = 0;
+  for (const [name, f] of frames) {
+    const dets = await detector.detect(f.data, f.width, f.height);
+    raw += dets.length;
+    if (dets.length) found.push(`${name}: ${dets.map((d) => d.score.toFixed(2)).join(',')}`);
+    tracker.reset();
+    if (!tracker.track(f.data, f.width, f.height).face && dets.length && tracker.acquire(null, f.width, f.height, acquireStarts(dets)).face) acquired.push(name);
+  }
+  t.diagnostic(`raw detections (before the SDM gate) in ${frames.length} face-free frames: ${raw} (${found.length} frames)`);
+  assert.ok(frames.length >= 10, `face-free frames: ${frames.length}`);
+  assert.equal(acquired.length, 0, `faces acquired in face-free frames: ${acquired.join('; ')}`);
+});
+
+test('acquire from a detection, keep tracking as the face slides half out of the frame, re-acquire after a loss with one detection', async () => {
+  const W = 640, H = 480;
+  // Each reference face centred in a 640x480 frame: detect, then acquire (the SDM gate decides).
+  let acquiredFaces = 0, first = null;
+  for (const f of FACES) {
+    const frame = warpFrame(photo(f.rel), { a: 1, b: 0, tx: f.box[0] + f.box[2] / 2 - W / 2, ty: f.box[1] + f.box[3] / 2 - H / 2 }, W, H);
+    tracker.reset();
+    assert.equal(tracker.track(frame, W, H).face, false, 'nothing tracked yet');
+    const r = tracker.acquire(null, W, H, acquireStarts(await detector.detect(frame, W, H)));
+    // the acquired face is the centred one
+    if (r.face && Math.hypot(r.box[0] + r.box[2] / 2 - W / 2, r.box[1] + r.box[3] / 2 - H / 2) < 0.3 * f.box[2]) {
+      acquiredFaces++;
+      first ??= f;
+    }
+  }
+  assert.ok(acquiredFaces >= 0.75 * FACES.length, `acquired from one detection: ${acquiredFaces}/${FACES.length}`);
+  const f = first, img = photo(f.rel), cx = f.box[0] + f.box[2] / 2, cy = f.box[1] + f.box[3] / 2;
+  // frame -> photo: a pan that starts with the face centred and ends with its centre near the right edge
+  const frameAt = (dx) => warpFrame(img, { a: 1, b: 0, tx: cx - W / 2 - dx, ty: cy - H / 2 }, W, H);
+  tracker.reset();
+  let frame = frameAt(0);
+  tracker.track(frame, W, H);
+  let dets = await detector.detect(frame, W, H);
+  assert.equal(tracker.acquire(null, W, H, acquireStarts(dets)).face, true, 'acquired from the detection');
+  const steps = 14;
+  for (let k = 1; k <= steps; k++) {
+    const dx = (k / steps) * (W / 2 - 0.1 * f.box[2]);
+    const r = tracker.track(frameAt(dx), W, H);
+    assert.equal(r.face, true, `tracked at pan ${dx.toFixed(0)} px (face ${((W / 2 + dx + f.box[2] / 2 - W) / f.box[2] * 100).toFixed(0)} % outside)`);
+    assert.equal(r.mode, 'tracked');
+  }
+  // a lost frame (blank), then the face again: one detection re-acquires it
+  const blank = new Uint8Array(W * H * 4).fill(40);
+  assert.equal(tracker.track(blank, W, H).face, false, 'lost on a blank frame');
+  frame = frameAt(0);
+  assert.equal(tracker.track(frame, W, H).face, false);
+  dets = await detector.detect(frame, W, H);
+  assert.equal(tracker.acquire(null, W, H, acquireStarts(dets)).face, true, 're-acquired from one detection');
+});
+
+test('no face acquired in ffmpeg testsrc', { skip: SKIP_FFMPEG }, async () => {
+  const r = spawnSync('ffmpeg', ['-v', 'error', '-f', 'lavfi', '-i', 'testsrc=size=640x480:rate=1', '-frames:v', '3', '-f', 'rawvideo', '-pix_fmt', 'rgba', 'pipe:1'], { maxBuffer: 1 << 26 });
+  assert.equal(r.status, 0, String(r.stderr));
+  for (let k = 0; k < 3; k++) {
+    const frame = r.stdout.subarray(k * 640 * 480 * 4, (k + 1) * 640 * 480 * 4);
+    const dets = await detector.detect(frame, 640, 480);
+    assert.ok(dets.every((d) => d.score < 0.5), `testsrc frame ${k}: ${JSON.stringify(dets)}`);
+    tracker.reset();
+    tracker.track(frame, 640, 480);
+    assert.equal(tracker.acquire(null, 640, 480, acquireStarts(dets)).face, false, `testsrc frame ${k}: a face acquired`);
+  }
+});
+
+test('rejects bad input', async () => {
+  await assert.rejects(detector.detect(new Uint8Array(10), 640, 480), /needs 1228800 bytes/);
+  await assert.rejects(detector.detect(new Uint8Array(16), 2, 2, { channels: 2 }), /channels/);
+  await assert.rejects(detector.detect(new Uint8Array(16), 0, 2), /bad frame size/);
+});
+
+// Its time per frame is measured in `npm run bench` (CNN detect columns, beside MediaPipe's whole frame)
+// and by models/detector/time_chromium.mjs for the model card: never asserted on a wall clock here.

@@ -1,0 +1,288 @@
+// Face detector: a compact CNN (models/face_detector.onnx, trained by models/detector/train_detector.py)
+// in onnxruntime-web. Frame (RGBA or RGB bytes) -> letterboxed 160x128 input -> centre heatmaps at
+// strides 8/16/32 -> faces as the 68-landmark box [x, y, w, h] (what the tracker's
+// fitBox(..., { prior: 'landmarks' }) expects), a score and the eye-line roll in radians.
+// models/detector/detector_runtime.py is the Python twin (same resize, decode and NMS).
+import * as ort from 'onnxruntime-web/wasm';
+import { loadBytes } from './assets.js';
+import { AumotionError } from './aumotionError.js';
+
+export const DETECTOR_MODEL_URL = new URL('../../models/face_detector.onnx', import.meta.url);
+/** The network's largest input: the frame is scaled (aspect kept) to fit, then padded to multiples of 32. */
+export const DETECTOR_INPUT = Object.freeze({ width: 160, height: 128 });
+// Low on purpose: every detection is checked by the SDM fit (FaceTracker.acquire), which rejects
+// non-faces; at 0.25 the raw recall is 100 % on landmarks/val (plain, dark, rolled).
+export const DETECTOR_THRESHOLD = 0.25;
+const STRIDES = [8, 16, 32];
+// Refinement: each of the best detections is re-sampled upright (by its roll) at a canonical scale
+// (its upright box side -> REFINE_FACE px in a REFINE_SIZE square, from the full-resolution frame)
+// and run again: a more accurate box and roll for the SDM start. CAL: the refined box against the
+// 68-point box on landmarks/train (models/detector/calibrate_refine.py): centre offset (x, y, in box
+// sides, face frame), size factors (w, h).
+const REFINE_SIZE = 96, REFINE_FACE = 40, REFINE_TOP = 1;
+// Only where it pays: a box side under REFINE_BELOW input pixels, or a roll over REFINE_ROLL radians
+// (a large upright face already has the pixels; this keeps a webcam frame's detection under 3 ms).
+const REFINE_BELOW = 56, REFINE_ROLL = 0.17;
+const CAL = [0.0029, 0.0113, 0.9423, 0.9396];
+
+/** An upright square box for a rolled axis-aligned box (aspect 1): W = H = side * (|cos| + |sin|). */
+function uprightOf(box, roll) {
+  const side = 0.5 * (box[2] + box[3]) / (Math.abs(Math.cos(roll)) + Math.abs(Math.sin(roll)));
+  const cx = box[0] + box[2] / 2, cy = box[1] + box[3] / 2;
+  return [cx - side / 2, cy - side / 2, side, side];
+}
+
+/** Scale and sizes for a frame: s, resized (rw, rh), padded network input (pw, ph). */
+export function detectorInputSize(width, height, maxW = DETECTOR_INPUT.width, maxH = DETECTOR_INPUT.height) {
+  const s = Math.min(maxW / width, maxH / height);
+  const rw = Math.max(1, Math.round(width * s)), rh = Math.max(1, Math.round(height * s));
+  return { s, rw, rh, pw: Math.ceil(rw / 32) * 32, ph: Math.ceil(rh / 32) * 32 };
+}
+
+function iou(a, b) {
+  const iw = Math.max(0, Math.min(a[0] + a[2], b[0] + b[2]) - Math.max(a[0], b[0]));
+  const ih = Math.max(0, Math.min(a[1] + a[3], b[1] + b[3]) - Math.max(a[1], b[1]));
+  const inter = iw * ih;
+  return inter / (a[2] * a[3] + b[2] * b[3] - inter + 1e-9);
+}
+
+/** Detections under this score are not tried by acquireStarts(): the SDM gate alone let a wristwatch through. */
+export const ACQUIRE_MIN_SCORE = 0.3;
+
+/**
+ * SDM starts for FaceTracker.acquire(), best first (detections scoring at least ACQUIRE_MIN_SCORE): each detection's upright box and roll; for the best
+ * detection also its unrefined box + roll and its axis-aligned box upright (on landmarks/val these
+ * rescue profile, dark and rolled faces whose refined start fails the SDM gate). The Python twin is
+ * models/detector/detector_runtime.py acquire_starts().
+ * @param {{ upright: number[], roll: number, box: number[], refined?: boolean, first?: { box: number[], roll: number } }[]} detections
+ * @returns {{ upright: number[], roll: number }[]}
+ */
+export function acquireStarts(detections, maxStarts = 6, minScore = ACQUIRE_MIN_SCORE) {
+  const out = [];
+  const ds = detections.filter((d) => d.score >= minScore);
+  for (let i = 0; i < ds.length; i++) {
+    const d = ds[i];
+    out.push({ upright: d.upright, roll: d.roll });
+    if (i === 0) {
+      const f = d.first ?? d;
+      if (d.refined) out.push({ upright: uprightOf(f.box, f.roll), roll: f.roll });
+      out.push({ upright: f.box, roll: 0 });
+    }
+  }
+  return out.slice(0, maxStarts);
+}
+
+export class FaceDetector {
+  constructor(session, { threshold = DETECTOR_THRESHOLD, maxInput = DETECTOR_INPUT, refineSession = null } = {}) {
+    this._session = session;
+    // A second session of the same model for the refinement input: onnxruntime-web re-plans a session
+    // whose input shape changes, so one session per shape keeps both warm.
+    this._refineSession = refineSession ?? session;
+    this._inputName = session.inputNames[0];
+    this._outputNames = session.outputNames;
+    this.threshold = threshold;
+    this.maxInput = { width: maxInput.width, height: maxInput.height };
+    this._buf = null;
+    this._key = '';
+    /** Refine the best detections with a second, upright pass (see REFINE_SIZE). */
+    this.refine = true;
+    /** Milliseconds of the last detect(): preprocessing, inference and decoding. */
+    this.lastMs = { prepare: 0, infer: 0, decode: 0 };
+  }
+
+  _prepare(pixels, width, height, channels) {
+    const { s, rw, rh, pw, ph } = detectorInputSize(width, height, this.maxInput.width, this.maxInput.height);
+    const key = `${pw}x${ph}`;
+    if (key !== this._key) {
+      this._buf = new Float32Array(3 * pw * ph);
+      this._tensor = new ort.Tensor('float32', this._buf, [1, 3, ph, pw]);
+      this._key = key;
+    }
+    const x = this._buf, n = pw * ph;
+    x.fill(-1);
+    // Bilinear with the pixel-centre convention (cv2.INTER_LINEAR), RGB scaled to [-1, 1].
+    const inv = 1 / s, k = 1 / 127.5;
+    const x0s = new Int32Array(rw), x1s = new Int32Array(rw), fxs = new Float32Array(rw);
+    for (let i = 0; i < rw; i++) {
+      let xs = (i + 0.5) * inv - 0.5;
+      xs = Math.min(Math.max(xs, 0), width - 1);
+      const x0 = Math.floor(xs);
+      x0s[i] = x0 * channels;
+      x1s[i] = Math.min(x0 + 1, width - 1) * channels;
+      fxs[i] = xs - x0;
+    }
+    for (let j = 0; j < rh; j++) {
+      let ys = (j + 0.5) * inv - 0.5;
+      ys = Math.min(Math.max(ys, 0), height - 1);
+      const y0 = Math.floor(ys), y1 = Math.min(y0 + 1, height - 1), fy = ys - y0;
+      const r0 = y0 * width * channels, r1 = y1 * width * channels;
+      let o = j * pw;
+      for (let i = 0; i < rw; i++, o++) {
+        const fx = fxs[i], a0 = r0 + x0s[i], a1 = r0 + x1s[i], b0 = r1 + x0s[i], b1 = r1 + x1s[i];
+        for (let c = 0; c < 3; c++) {
+          const top = pixels[a0 + c] * (1 - fx) + pixels[a1 + c] * fx;
+          const bot = pixels[b0 + c] * (1 - fx) + pixels[b1 + c] * fx;
+          x[c * n + o] = (top * (1 - fy) + bot * fy) * k - 1;
+        }
+      }
+    }
+    return s;
+  }
+
+  /**
+   * Faces in a frame, best first.
+   * @param {Uint8Array|Uint8ClampedArray} pixels RGBA (channels 4, default) or RGB (channels 3) bytes
+   * @returns {Promise<{ box: number[], score: number, roll: number, upright: number[], refined: boolean }[]>} box = the
+   *   68-landmark box [x, y, w, h] in frame pixels (axis-aligned); upright = the face's upright 68-landmark box, rolled
+   *   by `roll` (radians, the eye line) about its centre: what FaceTracker.acquire() starts the fit from
+   */
+  async detect(pixels, width, height, { channels = 4, threshold = this.threshold, maxFaces = 8, nmsIou = 0.45 } = {}) {
+    if (!this._session) throw new AumotionError('DISPOSED', 'the face detector was disposed');
+    if (!(width > 0 && height > 0) || !Number.isInteger(width) || !Number.isInteger(height)) throw new AumotionError('BAD_ARGUMENT', `bad frame size ${width}x${height}`);
+    if (channels !== 3 && channels !== 4) throw new AumotionError('BAD_ARGUMENT', `channels must be 3 or 4, got ${channels}`);
+    if (!pixels || pixels.length < width * height * channels) throw new AumotionError('BAD_ARGUMENT', `the frame needs ${width * height * channels} bytes, got ${pixels?.length}`);
+    const t0 = performance.now();
+    const s = this._prepare(pixels, width, height, channels);
+    const t1 = performance.now();
+    const out = await this._session.run({ [this._inputName]: this._tensor });
+    const t2 = performance.now();
+    const dets = [];
+    for (let l = 0; l < STRIDES.length; l++) {
+      const t = out[this._outputNames[l]];
+      const [, , gh, gw] = t.dims, d = t.data, stride = STRIDES[l], plane = gh * gw;
+      const logitThr = Math.log(threshold / (1 - threshold));
+      for (let j = 0; j < gh; j++) {
+        for (let i = 0; i < gw; i++) {
+          const v = d[j * gw + i];
+          if (v < logitThr || !isPeak(d, gw, gh, i, j)) continue;
+          const q = j * gw + i;
+          const cx = (i + 0.5 + d[plane + q]) * stride, cy = (j + 0.5 + d[2 * plane + q]) * stride;
+          const bw = Math.exp(d[3 * plane + q]) * 4 * stride, bh = Math.exp(d[4 * plane + q]) * 4 * stride;
+          dets.push({
+            box: [(cx - bw / 2) / s, (cy - bh / 2) / s, bw / s, bh / s],
+            score: 1 / (1 + Math.exp(-v)),
+            roll: Math.atan2(d[6 * plane + q], d[5 * plane + q]),
+          });
+        }
+      }
+      t.dispose?.();
+    }
+    dets.sort((a, b) => b.score - a.score);
+    const keep = [];
+    for (const det of dets) {
+      if (keep.every((k) => iou(k.box, det.box) < nmsIou)) keep.push(det);
+      if (keep.length >= maxFaces) break;
+    }
+    const t3 = performance.now();
+    const out2 = [];
+    for (let i = 0; i < keep.length; i++) {
+      const d = keep[i], side = 0.5 * (d.box[2] + d.box[3]) * s;
+      const refine = i < REFINE_TOP && this.refine && (side < REFINE_BELOW || Math.abs(d.roll) > REFINE_ROLL);
+      out2.push(refine ? await this._refine(pixels, width, height, channels, d) : { ...d, upright: uprightOf(d.box, d.roll), refined: false });
+    }
+    this.lastMs = { prepare: t1 - t0, infer: t2 - t1, decode: t3 - t2, refine: performance.now() - t3 };
+    return out2;
+  }
+
+  // Second pass on the detection re-sampled upright at a canonical scale (the Python twin's refine()).
+  async _refine(pixels, width, height, channels, det) {
+    const R = REFINE_SIZE, n = R * R;
+    if (!this._rbuf) {
+      this._rbuf = new Float32Array(3 * n);
+      this._rtensor = new ort.Tensor('float32', this._rbuf, [1, 3, R, R]);
+    }
+    const up = uprightOf(det.box, det.roll);
+    const cx = det.box[0] + det.box[2] / 2, cy = det.box[1] + det.box[3] / 2;
+    const k = REFINE_FACE / Math.max(up[2], 1);
+    const a = Math.cos(det.roll) / k, b = Math.sin(det.roll) / k;
+    // crop pixel (i, j) <- frame (A (i, j) + t), pixel-index coordinates, black outside the frame
+    const half = R / 2, tx = cx - 0.5 + a * (0.5 - half) - b * (0.5 - half), ty = cy - 0.5 + b * (0.5 - half) + a * (0.5 - half);
+    const x = this._rbuf, inv = 1 / 127.5, stride = width * channels;
+    for (let j = 0; j < R; j++) {
+      for (let i = 0; i < R; i++) {
+        const xs = a * i - b * j + tx, ys = b * i + a * j + ty;
+        const x0 = Math.floor(xs), y0 = Math.floor(ys), fx = xs - x0, fy = ys - y0, o = j * R + i;
+        if (x0 < -1 || y0 < -1 || x0 >= width || y0 >= height) { x[o] = x[n + o] = x[2 * n + o] = -1; continue; }
+        const in00 = x0 >= 0 && y0 >= 0, in10 = x0 + 1 < width && y0 >= 0, in01 = x0 >= 0 && y0 + 1 < height, in11 = x0 + 1 < width && y0 + 1 < height;
+        const p00 = y0 * stride + x0 * channels;
+        for (let c = 0; c < 3; c++) {
+          const v00 = in00 ? pixels[p00 + c] : 0, v10 = in10 ? pixels[p00 + channels + c] : 0;
+          const v01 = in01 ? pixels[p00 + stride + c] : 0, v11 = in11 ? pixels[p00 + stride + channels + c] : 0;
+          const top = v00 + fx * (v10 - v00), bot = v01 + fx * (v11 - v01);
+          x[c * n + o] = (top + fy * (bot - top)) * inv - 1;
+        }
+      }
+    }
+    const out = await this._refineSession.run({ [this._inputName]: this._rtensor });
+    let best = null;
+    for (let l = 0; l < STRIDES.length; l++) {
+      const t = out[this._outputNames[l]];
+      const [, , gh, gw] = t.dims, d = t.data, stride2 = STRIDES[l], plane = gh * gw;
+      for (let q = 0; q < plane; q++) {
+        const v = d[q];
+        if (v < -1.3862944) continue; // score < 0.2
+        const j = (q / gw) | 0, i = q - j * gw;
+        if (!isPeak(d, gw, gh, i, j)) continue;
+        const qx = (i + 0.5 + d[plane + q]) * stride2, qy = (j + 0.5 + d[2 * plane + q]) * stride2;
+        if (Math.hypot(qx - half, qy - half) >= 0.35 * REFINE_FACE || (best && v <= best.v)) continue;
+        best = { v, qx, qy, w: Math.exp(d[3 * plane + q]) * 4 * stride2, h: Math.exp(d[4 * plane + q]) * 4 * stride2, roll: Math.atan2(d[6 * plane + q], d[5 * plane + q]) };
+      }
+      t.dispose?.();
+    }
+    if (!best) return { ...det, upright: up, refined: false };
+    // crop continuous coordinates -> frame
+    const ix = best.qx - 0.5, iy = best.qy - 0.5;
+    let px = a * ix - b * iy + tx + 0.5, py = b * ix + a * iy + ty + 0.5;
+    const scale = Math.hypot(a, b);
+    const wu = best.w * scale * CAL[2], hu = best.h * scale * CAL[3];
+    const roll = det.roll + best.roll, cr = Math.cos(roll), sr = Math.sin(roll);
+    px += cr * CAL[0] * wu - sr * CAL[1] * hu;
+    py += sr * CAL[0] * wu + cr * CAL[1] * hu;
+    const W = wu * Math.abs(cr) + hu * Math.abs(sr), H = wu * Math.abs(sr) + hu * Math.abs(cr);
+    return { box: [px - W / 2, py - H / 2, W, H], score: det.score, roll, upright: [px - wu / 2, py - hu / 2, wu, hu], refined: true, first: { box: det.box, roll: det.roll } };
+  }
+
+  async dispose() {
+    if (this._refineSession !== this._session) await this._refineSession?.release?.();
+    await this._session?.release?.();
+    this._session = this._refineSession = null;
+  }
+}
+
+/**
+ * @typedef {object} FaceDetectorOptions
+ * @property {string|URL|Uint8Array} [model] default: the package's models/face_detector.onnx
+ * @property {number} [threads]   onnxruntime-web threads (only applied when given; the AU regressor sets the default)
+ * @property {string|object} [wasmPaths] where onnxruntime-web finds its .wasm
+ * @property {number} [threshold] face score threshold (default 0.25; the SDM gate in acquire() rejects non-faces)
+ * @property {{width: number, height: number}} [maxInput] network input bound (default 160x128)
+ */
+
+/** @param {FaceDetectorOptions} [options] */
+export async function createFaceDetector({ model = DETECTOR_MODEL_URL, threads, wasmPaths, threshold, maxInput } = {}) {
+  if (threads != null) ort.env.wasm.numThreads = threads;
+  if (wasmPaths) ort.env.wasm.wasmPaths = wasmPaths;
+  const bytes = model instanceof Uint8Array ? model : await loadBytes(model, 'face detector model');
+  let session, refineSession;
+  const opts = { executionProviders: ['wasm'], graphOptimizationLevel: 'all' };
+  try {
+    session = await ort.InferenceSession.create(bytes, opts);
+    refineSession = await ort.InferenceSession.create(bytes, opts);
+  } catch (e) {
+    await session?.release?.();
+    throw new AumotionError('MODEL', `the face detector model could not be loaded: ${e.message ?? e}`);
+  }
+  return new FaceDetector(session, { threshold, maxInput, refineSession });
+}
+
+/** Whether heatmap cell (i, j) of a gw x gh map is a local maximum (no 8-neighbour above it). */
+function isPeak(d, gw, gh, i, j) {
+  const v = d[j * gw + i];
+  for (let dj = -1; dj <= 1; dj++) {
+    for (let di = -1; di <= 1; di++) {
+      const jj = j + dj, ii = i + di;
+      if ((dj || di) && jj >= 0 && jj < gh && ii >= 0 && ii < gw && d[jj * gw + ii] > v) return false;
+    }
+  }
+  return true;
+}
