@@ -56,14 +56,20 @@ def features(gray, shape, frame, patch_size, out=None):
     return out
 
 
+def _load(loader, data: bytes):
+    """A native model handle from a file's bytes (the loader checks them), or ValueError with the reason."""
+    buf = np.frombuffer(data, np.uint8).copy()
+    handle = loader(_ptr(buf, _u8p), len(buf))
+    if not handle:
+        raise ValueError(lib.au_train_last_error().decode())
+    return handle
+
+
 class Model:
     """A trained SDM model file loaded into the native runtime."""
 
     def __init__(self, data: bytes):
-        buf = np.frombuffer(data, np.uint8).copy()
-        self._h = lib.au_train_model_load(_ptr(buf, _u8p), len(buf))
-        if not self._h:
-            raise ValueError(lib.au_train_last_error().decode())
+        self._h = _load(lib.au_train_model_load, data)
 
     def fit(self, gray, shape):
         h, w = gray.shape
@@ -78,10 +84,7 @@ class Model:
 
 class Detector:
     def __init__(self, data: bytes):
-        buf = np.frombuffer(data, np.uint8).copy()
-        self._h = lib.au_train_detector_load(_ptr(buf, _u8p), len(buf))
-        if not self._h:
-            raise ValueError(lib.au_train_last_error().decode())
+        self._h = _load(lib.au_train_detector_load, data)
         self._out = np.zeros((64, 5), np.float32)
 
     def detect(self, gray):

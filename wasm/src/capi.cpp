@@ -141,6 +141,19 @@ bool frameView(Handle& h, int w, int hgt, int channels, GrayView& view) {
   return true;
 }
 
+// One frame of a sequence through the tracker (process: track or detect; track: tracking only):
+// the checks every frame entry point makes, then the result. 1 = a face, 0 = none, < 0 = error.
+using FrameStep = const FrameResult& (FaceTracker::*)(const GrayView&);
+int frameStep(void* p, int w, int hgt, int channels, const char* entry, FrameStep step) {
+  auto* h = static_cast<Handle*>(p);
+  if (!h) return fail(h, kErrArgs, std::string(entry) + ": null tracker");
+  if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
+  GrayView view;
+  if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
+  writeResult(*h, (h->tracker.*step)(view));
+  return h->result[at(Result::face)] > 0 ? 1 : 0;
+}
+
 // The ABI of abi.hpp as JSON (au_abi_json), built once from tables the X-macros fill.
 struct AbiEntry {
   const char* name;
@@ -257,13 +270,7 @@ const float* au_tracker_result(void* p) {
 }
 
 int au_tracker_process(void* p, int w, int hgt, int channels) {
-  auto* h = static_cast<Handle*>(p);
-  if (!h) return fail(h, kErrArgs, "au_tracker_process: null tracker");
-  if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
-  GrayView view;
-  if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
-  writeResult(*h, h->tracker.process(view));
-  return h->result[at(Result::face)] > 0 ? 1 : 0;
+  return frameStep(p, w, hgt, channels, "au_tracker_process", &FaceTracker::process);
 }
 
 // Fits from a caller-supplied box; prior 0 = landmark bounding box, 1 = detector box.
@@ -287,13 +294,7 @@ int au_tracker_fit_box(void* p, int w, int hgt, int channels, float bx, float by
 // Tracking only (no built-in detector): 1 = the tracked face continues, 0 = none (nothing tracked,
 // or lost). A caller with its own detector then calls au_tracker_acquire on the same frame.
 int au_tracker_track(void* p, int w, int hgt, int channels) {
-  auto* h = static_cast<Handle*>(p);
-  if (!h) return fail(h, kErrArgs, "au_tracker_track: null tracker");
-  if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
-  GrayView view;
-  if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
-  writeResult(*h, h->tracker.track(view));
-  return h->result[at(Result::face)] > 0 ? 1 : 0;
+  return frameStep(p, w, hgt, channels, "au_tracker_track", &FaceTracker::track);
 }
 
 // Acquires a face from caller boxes and keeps tracking it: `boxes` = count x (x, y, w, h, roll),

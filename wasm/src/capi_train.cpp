@@ -3,6 +3,7 @@
 #include <cstring>
 #include <memory>
 #include <string>
+#include "face_detector.hpp"
 #include "sdm_model.hpp"
 
 using namespace aumotion;
@@ -19,6 +20,16 @@ TrainContext& ctx() {
 std::string& lastError() {
   static std::string e;
   return e;
+}
+// A model file (SdmModel, FaceDetector) loaded and checked, or null with the reason in lastError().
+template <class Model>
+void* loadOrNull(const uint8_t* bytes, int size) {
+  auto* m = new Model();
+  if (!m->load(bytes, size_t(size < 0 ? 0 : size), &lastError())) {
+    delete m;
+    return nullptr;
+  }
+  return m;
 }
 }  // namespace
 
@@ -37,14 +48,7 @@ int au_train_features(const uint8_t* gray, int width, int height, const float* s
   return 0;
 }
 
-void* au_train_model_load(const uint8_t* bytes, int size) {
-  auto* m = new SdmModel();
-  if (!m->load(bytes, size_t(size < 0 ? 0 : size), &lastError())) {
-    delete m;
-    return nullptr;
-  }
-  return m;
-}
+void* au_train_model_load(const uint8_t* bytes, int size) { return loadOrNull<SdmModel>(bytes, size); }
 
 void au_train_model_free(void* model) { delete static_cast<SdmModel*>(model); }
 
@@ -67,20 +71,7 @@ float au_train_model_fit(void* model, const uint8_t* gray, int width, int height
   return conf;
 }
 
-}  // extern "C"
-
-#include "face_detector.hpp"
-
-extern "C" {
-
-void* au_train_detector_load(const uint8_t* bytes, int size) {
-  auto* d = new FaceDetector();
-  if (!d->load(bytes, size_t(size < 0 ? 0 : size), &lastError())) {
-    delete d;
-    return nullptr;
-  }
-  return d;
-}
+void* au_train_detector_load(const uint8_t* bytes, int size) { return loadOrNull<FaceDetector>(bytes, size); }
 
 // Detections as rows of (x, y, w, h, score); returns how many were written (at most `max`).
 int au_train_detect(void* detector, const uint8_t* gray, int width, int height, float* out, int max) {

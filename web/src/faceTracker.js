@@ -69,11 +69,7 @@ export class FaceTracker {
    * @returns {import('./aumotionFrame.js').AumotionFrame} the tracker's reused frame object
    */
   process(pixels, width, height, timeMs = 0) {
-    const channels = this._upload(pixels, width, height);
-    const rc = this._core._au_tracker_process(this._h, width, height, channels);
-    if (rc < 0) throw this._fail(rc, this._error());
-    this.frame.index++;
-    return this._read(timeMs);
+    return this._step(this._core._au_tracker_process, pixels, width, height, timeMs);
   }
 
   /** One fit from a given face box [x, y, w, h] (no tracking); prior 'landmarks' or 'detector'. */
@@ -93,8 +89,13 @@ export class FaceTracker {
    * @returns {import('./aumotionFrame.js').AumotionFrame}
    */
   track(pixels, width, height, timeMs = 0) {
+    return this._step(this._core._au_tracker_track, pixels, width, height, timeMs);
+  }
+
+  /** One frame of the sequence through a core entry point (process or track): the next index. */
+  _step(entry, pixels, width, height, timeMs) {
     const channels = this._upload(pixels, width, height);
-    const rc = this._core._au_tracker_track(this._h, width, height, channels);
+    const rc = entry(this._h, width, height, channels);
     if (rc < 0) throw this._fail(rc, this._error());
     this.frame.index++;
     return this._read(timeMs);
