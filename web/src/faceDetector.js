@@ -263,16 +263,15 @@ export async function createFaceDetector({ model = DETECTOR_MODEL_URL, threads, 
   if (threads != null) ort.env.wasm.numThreads = threads;
   if (wasmPaths) ort.env.wasm.wasmPaths = wasmPaths;
   const bytes = model instanceof Uint8Array ? model : await loadBytes(model, 'face detector model');
-  let session, refineSession;
   const opts = { executionProviders: ['wasm'], graphOptimizationLevel: 'all' };
-  try {
-    session = await ort.InferenceSession.create(bytes, opts);
-    refineSession = await ort.InferenceSession.create(bytes, opts);
-  } catch (e) {
-    await session?.release?.();
-    throw new AumotionError('MODEL', `the face detector model could not be loaded: ${e.message ?? e}`);
+  const made = await Promise.allSettled([ort.InferenceSession.create(bytes, opts), ort.InferenceSession.create(bytes, opts)]);
+  const failed = made.find((m) => m.status === 'rejected');
+  if (failed) {
+    for (const m of made) if (m.status === 'fulfilled') await m.value.release?.();
+    const e = failed.reason;
+    throw new AumotionError('MODEL', `the face detector model could not be loaded: ${e?.message ?? e}`);
   }
-  return new FaceDetector(session, { threshold, maxInput, refineSession });
+  return new FaceDetector(made[0].value, { threshold, maxInput, refineSession: made[1].value });
 }
 
 /** Whether heatmap cell (i, j) of a gw x gh map is a local maximum (no 8-neighbour above it). */

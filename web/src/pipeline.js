@@ -101,16 +101,18 @@ export class Aumotion {
  * @returns {Promise<Aumotion>}
  */
 export async function createAumotion({ tracker = {}, au = {}, smoothing = {}, detector = {} } = {}) {
-  // The AU regressor first: it sets onnxruntime-web's thread count, which the detector shares.
-  const [t, r] = await Promise.allSettled([createFaceTracker(tracker), au === false ? null : createAuRegressor(au)]);
-  const d = t.status === 'fulfilled' && r.status === 'fulfilled' && detector !== false
-    ? await createFaceDetector({ threads: au === false ? 1 : undefined, ...detector }).then((v) => ({ status: 'fulfilled', value: v }), (e) => ({ status: 'rejected', reason: e }))
-    : { status: 'fulfilled', value: null };
-  if (t.status === 'rejected' || r.status === 'rejected' || d.status === 'rejected') {
+  // All three load at once (cold start). createAuRegressor() sets onnxruntime-web's thread count
+  // before its first await, so the detector, started after it in this same tick, shares that setting.
+  const regressor = au === false ? null : createAuRegressor(au);
+  const cnn = detector === false ? null : createFaceDetector({ threads: au === false ? 1 : undefined, ...detector });
+  const [t, r, d] = await Promise.allSettled([createFaceTracker(tracker), regressor, cnn]);
+  const failed = [t, r, d].find((x) => x.status === 'rejected');
+  if (failed) {
     // Free what loaded: a retry after a failed model download must not leak a tracker.
     if (t.status === 'fulfilled') t.value.dispose();
     if (r.status === 'fulfilled') await r.value?.dispose();
-    throw t.status === 'rejected' ? t.reason : r.status === 'rejected' ? r.reason : d.reason;
+    if (d.status === 'fulfilled') await d.value?.dispose();
+    throw failed.reason;
   }
   return new Aumotion(t.value, r.value, smoothing === false || au === false ? null : new AuSmoother(smoothing), d.value);
 }
