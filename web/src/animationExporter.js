@@ -16,6 +16,7 @@ import { MeshoptEncoder } from 'meshoptimizer/encoder';
 import { AumotionError } from './aumotionError.js';
 import { DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES, bindAvatar, readAvatarSource, sniffGltf, unreadableGltf } from './avatarBinding.js';
 import { fillFaceGaps } from './faceGaps.js';
+import { addChannel, keyTimes } from './gltfAnimation.js';
 import { checkCompression, packGltf } from './gltfPackaging.js';
 
 export { DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES };
@@ -207,12 +208,6 @@ function removeAnimations(doc) {
   }
 }
 
-function addChannel(doc, anim, input, node, path, values, type) {
-  const buffer = doc.getRoot().listBuffers()[0];
-  const output = doc.createAccessor(`${anim.getName()}_${node.getName()}_${path}`).setType(type).setArray(values).setBuffer(buffer);
-  const sampler = doc.createAnimationSampler().setInput(input).setOutput(output).setInterpolation('LINEAR');
-  anim.addSampler(sampler).addChannel(doc.createAnimationChannel().setTargetNode(node).setTargetPath(path).setSampler(sampler));
-}
 
 /**
  * @param {{ avatar?: import('./avatarBinding.js').AvatarSource, frames: object[], fps?: number, name?: string, mirror?: boolean, maxBytes?: number, compress?: 'none'|'meshopt' }} opts
@@ -233,7 +228,7 @@ export async function exportAnimationGlb({ avatar, frames, fps = 0, name = 'aumo
   removeAnimations(doc);
   if (!doc.getRoot().listBuffers().length) doc.createBuffer();
   const anim = doc.createAnimation(name);
-  const input = doc.createAccessor(`${name}_time`).setType('SCALAR').setArray(Float32Array.from(times, (ms) => ms / 1000)).setBuffer(doc.getRoot().listBuffers()[0]);
+  const input = keyTimes(doc, name, times);
   for (const mesh of meshes) addChannel(doc, anim, input, mesh.node, 'weights', weightKeys(mesh, aus), 'SCALAR');
   for (const node of heads) {
     const keys = poseKeys(node, quaternions, pivot);

@@ -149,19 +149,17 @@ export class FaceDetector {
     const dets = [];
     for (let l = 0; l < STRIDES.length; l++) {
       const t = out[this._outputNames[l]];
-      const [, , gh, gw] = t.dims, d = t.data, stride = STRIDES[l], plane = gh * gw;
+      const [, , gh, gw] = t.dims, d = t.data, stride = STRIDES[l];
       const logitThr = Math.log(threshold / (1 - threshold));
       for (let j = 0; j < gh; j++) {
         for (let i = 0; i < gw; i++) {
           const v = d[j * gw + i];
           if (v < logitThr || !isPeak(d, gw, gh, i, j)) continue;
-          const q = j * gw + i;
-          const cx = (i + 0.5 + d[plane + q]) * stride, cy = (j + 0.5 + d[2 * plane + q]) * stride;
-          const bw = Math.exp(d[3 * plane + q]) * 4 * stride, bh = Math.exp(d[4 * plane + q]) * 4 * stride;
+          const c = decodeCell(d, gw, gh, i, j, stride);
           dets.push({
-            box: [(cx - bw / 2) / s, (cy - bh / 2) / s, bw / s, bh / s],
+            box: [(c.cx - c.w / 2) / s, (c.cy - c.h / 2) / s, c.w / s, c.h / s],
             score: 1 / (1 + Math.exp(-v)),
-            roll: Math.atan2(d[6 * plane + q], d[5 * plane + q]),
+            roll: c.roll,
           });
         }
       }
@@ -223,9 +221,9 @@ export class FaceDetector {
         if (v < -1.3862944) continue; // score < 0.2
         const j = (q / gw) | 0, i = q - j * gw;
         if (!isPeak(d, gw, gh, i, j)) continue;
-        const qx = (i + 0.5 + d[plane + q]) * stride2, qy = (j + 0.5 + d[2 * plane + q]) * stride2;
-        if (Math.hypot(qx - half, qy - half) >= 0.35 * REFINE_FACE || (best && v <= best.v)) continue;
-        best = { v, qx, qy, w: Math.exp(d[3 * plane + q]) * 4 * stride2, h: Math.exp(d[4 * plane + q]) * 4 * stride2, roll: Math.atan2(d[6 * plane + q], d[5 * plane + q]) };
+        const c = decodeCell(d, gw, gh, i, j, stride2);
+        if (Math.hypot(c.cx - half, c.cy - half) >= 0.35 * REFINE_FACE || (best && v <= best.v)) continue;
+        best = { v, qx: c.cx, qy: c.cy, w: c.w, h: c.h, roll: c.roll };
       }
       t.dispose?.();
     }
@@ -272,6 +270,19 @@ export async function createFaceDetector({ model = DETECTOR_MODEL_URL, threads, 
     throw new AumotionError('MODEL', `the face detector model could not be loaded: ${e?.message ?? e}`);
   }
   return new FaceDetector(made[0].value, { threshold, maxInput, refineSession: made[1].value });
+}
+
+/**
+ * What head cell (i, j) of one stride predicts (planes: score, centre offset x, y, log w, log h,
+ * roll cos, sin): the face centre and the 68-landmark box size in network-input pixels, and the roll.
+ */
+function decodeCell(d, gw, gh, i, j, stride) {
+  const plane = gw * gh, q = j * gw + i;
+  return {
+    cx: (i + 0.5 + d[plane + q]) * stride, cy: (j + 0.5 + d[2 * plane + q]) * stride,
+    w: Math.exp(d[3 * plane + q]) * 4 * stride, h: Math.exp(d[4 * plane + q]) * 4 * stride,
+    roll: Math.atan2(d[6 * plane + q], d[5 * plane + q]),
+  };
 }
 
 /** Whether heatmap cell (i, j) of a gw x gh map is a local maximum (no 8-neighbour above it). */

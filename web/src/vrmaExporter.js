@@ -28,6 +28,7 @@ import { Document, Extension, Logger, WebIO } from '@gltf-transform/core';
 import { AU_NAMES, arkitShapesOf } from './auNames.js';
 import { AumotionError } from './aumotionError.js';
 import { fillFaceGaps, scaleRotation } from './faceGaps.js';
+import { addChannel, keyTimes } from './gltfAnimation.js';
 import { NECK_SHARE, VRM_PRESETS, vrmPresetWeights } from './vrmExpressionMap.js';
 
 /** What `expressions` takes: both kinds (default), the VRM presets only, the ARKit-named custom expressions only. */
@@ -106,7 +107,7 @@ export async function exportAnimationVrma({ frames, fps = 0, mirror = false, nam
   const doc = new Document();
   doc.getRoot().getAsset().generator = 'aumotion (vrmaExporter.js)';
   const ext = doc.createExtension(VrmAnimationExtension);
-  const buffer = doc.createBuffer();
+  doc.createBuffer(); // the one buffer every accessor goes in (gltfAnimation.js)
   const scene = doc.createScene(name);
   doc.getRoot().setDefaultScene(scene);
   for (const [bone, parent, t] of SKELETON) {
@@ -117,12 +118,8 @@ export async function exportAnimationVrma({ frames, fps = 0, mirror = false, nam
   }
 
   const anim = doc.createAnimation(name);
-  const input = doc.createAccessor(`${name}_time`).setType('SCALAR').setBuffer(buffer).setArray(Float32Array.from(times, (ms) => ms / 1000));
-  const channel = (node, path, type, values) => {
-    const output = doc.createAccessor(`${name}_${node.getName()}_${path}`).setType(type).setBuffer(buffer).setArray(values);
-    const sampler = doc.createAnimationSampler().setInput(input).setOutput(output).setInterpolation('LINEAR');
-    anim.addSampler(sampler).addChannel(doc.createAnimationChannel().setTargetNode(node).setTargetPath(path).setSampler(sampler));
-  };
+  const input = keyTimes(doc, name, times);
+  const channel = (node, path, type, values) => addChannel(doc, anim, input, node, path, values, type);
 
   // The head pose: neck slerp(1, q, NECK_SHARE), head slerp(1, q, 1 - NECK_SHARE), as the rig; keys sign-continuous.
   for (const [bone, share] of [['neck', NECK_SHARE], ['head', 1 - NECK_SHARE]]) {
