@@ -26,6 +26,7 @@ import { GAP_EASE_MS, GAP_HOLD_MS, FaceGapFiller, fillFaceGaps, gapWeight } from
 import { CSV_HEADER, trackToCsv } from '../web/src/trackExport.js';
 import { exportAnimationGlb, inspectAvatar, readAvatar } from '../web/src/animationExporter.js';
 import { AumotionError } from '../web/src/aumotionError.js';
+import { signContinuous } from '../web/src/gltfAnimation.js';
 
 const CLI = join(ROOT, 'bin', 'aumotion.js');
 const DEFAULT_AVATAR = join(ROOT, 'public', 'avatars', 'aumotion-head.glb');
@@ -174,6 +175,16 @@ describe('face gaps', () => {
 });
 
 // ---------------------------------------------------------------------------------------------
+test('quaternion keys are made sign-continuous (q and -q are one rotation; LINEAR keys must not swing the long way)', () => {
+  const h = Math.SQRT1_2;
+  const keys = Float32Array.from([0, 0, 0, 1, 0, -h, 0, -h, 0, 0.8, 0, 0.6, 0, 0, 0, -1]);
+  signContinuous(keys);
+  const key = (i) => Array.from(keys.slice(i * 4, i * 4 + 4), (v) => v + 0); // -0 -> 0
+  assert.deepEqual(key(1), [0, h, 0, h].map(Math.fround)); // flipped toward the first
+  assert.deepEqual(key(2), [0, 0.8, 0, 0.6].map(Math.fround)); // already on that side
+  assert.deepEqual(key(3), [0, 0, 0, 1]); // flipped back: its dot with (0, .8, 0, .6) was < 0
+});
+
 test('CSV: header, one row per frame, empty cells without a face, fixed decimals', () => {
   const doc = syntheticTrack(6, 30, { gap: [2], noPose: [4] });
   doc.frames[0].aus[0] = 0.1; doc.frames[0].pose.yawPitchRoll = [-0.001, 12.3456, -7];

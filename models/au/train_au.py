@@ -64,8 +64,11 @@ class AuNet(nn.Module):
             conv_bn(c[3], c[4], 2))                        # 3
         self.head = nn.Sequential(nn.Flatten(), nn.Dropout(0.2), nn.Linear(c[4] * 9, 24))
 
+    def logits(self, x):
+        return self.head(self.features(x))
+
     def forward(self, x):
-        return torch.sigmoid(self.head(self.features(x)))
+        return torch.sigmoid(self.logits(x))
 
 
 def augment(x, y, gen):
@@ -172,6 +175,10 @@ def main():
     ap.add_argument("--synth-positive-weight", type=float, default=1.0,
                     help="extra factor on a synthetic AU whose label is > 0: each AU is set in ~6 %% of the renders, "
                          "and plain squared error lets a net shrink rare, subtle shapes toward 0")
+    ap.add_argument("--synth-loss", choices=("mse", "bce"), default="mse",
+                    help="loss on the synthetic faces' exact labels. mse: the paper's. bce: cross-entropy on the logits, "
+                         "whose gradient (p - y) does not vanish where the sigmoid saturates: under squared error a rare "
+                         "AU the net holds at ~0.01 gets 1/50 of the pull on its positives, and stays dead")
     ap.add_argument("--batch", type=int, default=128)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--width", type=float, default=1.0)
@@ -225,8 +232,15 @@ def main():
             x, y = augment(x, y, gen)
             # after augment: a flip swaps the Left/Right labels, and the weights follow the labels
             ws = args.synth_weight * torch.where(y[len(idx):] > 0, args.synth_positive_weight, 1.0)
-            w = torch.cat([teacher_w.expand(len(idx), -1), ws])
-            loss = (((model(x) - y) ** 2) * w).sum(1).mean()
+            logits = model.logits(x)
+            if args.synth_loss == "mse":
+                w = torch.cat([teacher_w.expand(len(idx), -1), ws])
+                loss = (((torch.sigmoid(logits) - y) ** 2) * w).sum(1).mean()
+            else:
+                n = len(idx)
+                real = ((torch.sigmoid(logits[:n]) - y[:n]) ** 2) * teacher_w
+                synthetic = F.binary_cross_entropy_with_logits(logits[n:], y[n:], reduction="none") * ws
+                loss = torch.cat([real, synthetic]).sum(1).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -247,7 +261,7 @@ def main():
            "label_sources": label_sources(args.dead_weight),
            "synthetic_train_samples": int(len(synth["labels"])), "synth_fraction": args.synth_fraction,
            "dead_weight": args.dead_weight, "synth_weight": args.synth_weight,
-           "synth_positive_weight": args.synth_positive_weight,
+           "synth_positive_weight": args.synth_positive_weight, "synth_loss": args.synth_loss,
            "jitter_sum_abs_delta_per_frame": jitter(model, data, va),
            "input": [3, INPUT, INPUT], "epochs": args.epochs, "train_samples": int(len(tr)),
            "parameters": int(sum(p.numel() for p in model.parameters())),

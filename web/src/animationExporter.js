@@ -16,7 +16,7 @@ import { MeshoptEncoder } from 'meshoptimizer/encoder';
 import { AumotionError } from './aumotionError.js';
 import { DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES, bindAvatar, readAvatarSource, sniffGltf, unreadableGltf } from './avatarBinding.js';
 import { fillFaceGaps } from './faceGaps.js';
-import { addChannel, keyTimes } from './gltfAnimation.js';
+import { addChannel, keyTimes, signContinuous } from './gltfAnimation.js';
 import { checkCompression, packGltf } from './gltfPackaging.js';
 
 export { DEFAULT_AVATAR_URL, MAX_AVATAR_BYTES };
@@ -167,7 +167,7 @@ function parentWorldInverse(node) {
 
 /**
  * Local TRS keys of `node` for root-frame head rotations q about `pivot`:
- * P^-1 T(p) R(q) T(-p) P L (P: parent world, L: rest local), as the rig does; sign-continuous.
+ * P^-1 T(p) R(q) T(-p) P L (P: parent world, L: rest local), as the rig does.
  */
 function poseKeys(node, quaternions, pivot) {
   const P = node.getParentNode()?.getWorldMatrix() ?? translation([0, 0, 0]);
@@ -175,16 +175,13 @@ function poseKeys(node, quaternions, pivot) {
   const B = mul(mul(translation(pivot.map((v) => -v)), P), node.getMatrix());
   const rotation = new Float32Array(quaternions.length * 4), position = new Float32Array(quaternions.length * 3);
   const t = [0, 0, 0], r = [0, 0, 0, 1], s = [1, 1, 1];
-  let prev = null;
   quaternions.forEach((q, i) => {
     MathUtils.decompose(mul(mul(A, compose([0, 0, 0], Array.from(q), [1, 1, 1])), B), t, r, s);
-    if (prev && r[0] * prev[0] + r[1] * prev[1] + r[2] * prev[2] + r[3] * prev[3] < 0) r.forEach((v, k) => { r[k] = -v; });
     const n = Math.hypot(...r);
     rotation.set(r.map((v) => v / n), i * 4);
     position.set(t, i * 3);
-    prev = r.slice();
   });
-  return { rotation, position };
+  return { rotation: signContinuous(rotation), position };
 }
 
 function weightKeys(mesh, aus) {

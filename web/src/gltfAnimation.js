@@ -28,3 +28,18 @@ export function addChannel(doc, anim, input, node, path, values, type) {
   const sampler = doc.createAnimationSampler().setInput(input).setOutput(output).setInterpolation('LINEAR');
   anim.addSampler(sampler).addChannel(doc.createAnimationChannel().setTargetNode(node).setTargetPath(path).setSampler(sampler));
 }
+
+/**
+ * Makes quaternion keys (x, y, z, w per key) sign-continuous, in place: q and -q are the same
+ * rotation, but a LINEAR sampler interpolates their components, so a key whose sign flips from
+ * the previous one would swing the long way round between them.
+ * @param {Float32Array} keys
+ * @returns {Float32Array} keys
+ */
+export function signContinuous(keys) {
+  for (let i = 4; i + 4 <= keys.length; i += 4) {
+    const dot = keys[i] * keys[i - 4] + keys[i + 1] * keys[i - 3] + keys[i + 2] * keys[i - 2] + keys[i + 3] * keys[i - 1];
+    if (dot < 0) for (let k = 0; k < 4; k++) keys[i + k] = -keys[i + k];
+  }
+  return keys;
+}

@@ -28,7 +28,7 @@ import { Document, Extension, Logger, WebIO } from '@gltf-transform/core';
 import { AU_NAMES, arkitShapesOf } from './auNames.js';
 import { AumotionError } from './aumotionError.js';
 import { fillFaceGaps, scaleRotation } from './faceGaps.js';
-import { addChannel, keyTimes } from './gltfAnimation.js';
+import { addChannel, keyTimes, signContinuous } from './gltfAnimation.js';
 import { NECK_SHARE, VRM_PRESETS, vrmPresetWeights } from './vrmExpressionMap.js';
 
 /** What `expressions` takes: both kinds (default), the VRM presets only, the ARKit-named custom expressions only. */
@@ -121,15 +121,11 @@ export async function exportAnimationVrma({ frames, fps = 0, mirror = false, nam
   const input = keyTimes(doc, name, times);
   const channel = (node, path, type, values) => addChannel(doc, anim, input, node, path, values, type);
 
-  // The head pose: neck slerp(1, q, NECK_SHARE), head slerp(1, q, 1 - NECK_SHARE), as the rig; keys sign-continuous.
+  // The head pose: neck slerp(1, q, NECK_SHARE), head slerp(1, q, 1 - NECK_SHARE), as the rig.
   for (const [bone, share] of [['neck', NECK_SHARE], ['head', 1 - NECK_SHARE]]) {
     const values = new Float32Array(n * 4), part = new Float32Array(4);
-    for (let i = 0; i < n; i++) {
-      scaleRotation(quaternions[i], share, part);
-      if (i > 0 && part[0] * values[i * 4 - 4] + part[1] * values[i * 4 - 3] + part[2] * values[i * 4 - 2] + part[3] * values[i * 4 - 1] < 0) for (let k = 0; k < 4; k++) part[k] = -part[k];
-      values.set(part, i * 4);
-    }
-    channel(ext.bones.get(bone), 'rotation', 'VEC4', values);
+    for (let i = 0; i < n; i++) values.set(scaleRotation(quaternions[i], share, part), i * 4);
+    channel(ext.bones.get(bone), 'rotation', 'VEC4', signContinuous(values));
   }
 
   // Expressions: translation (weight, 0, 0) of one node each, 0..1.
