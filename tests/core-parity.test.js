@@ -4,16 +4,17 @@
 // core, and Python's tracker must then see the frame the WASM tracker sees.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { existsSync, mkdtempSync, writeFileSync, rmSync } from 'node:fs';
+import { existsSync, mkdtempSync, readFileSync, writeFileSync, rmSync } from 'node:fs';
 import { spawnSync } from 'node:child_process';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { createFaceTracker } from '../web/src/faceTracker.js';
 import { AumotionError } from '../web/src/aumotionError.js';
 import { coreAbi, loadCore } from '../web/src/core.js';
-import { ROOT, samplePhoto, warpFrame } from './helpers/fixtures.js';
+import { ROOT, SHARED, SKIP_FFMPEG, SKIP_SHARED, samplePhoto, warpFrame } from './helpers/fixtures.js';
 
 const NATIVE = join(ROOT, 'build', 'native', 'native_track');
+const NATIVE_SCALAR = join(ROOT, 'build', 'native', 'native_track_scalar');
 const LIB = join(ROOT, 'build', 'native', 'libaumotion.so');
 const skip = existsSync(NATIVE) ? false : 'needs the native build (bash wasm/build-native.sh, which needs g++)';
 const PYTHON = ['python3', 'python'].find((p) => spawnSync(p, ['-c', 'import numpy'], { stdio: 'ignore' }).status === 0);
@@ -114,6 +115,46 @@ test('native and WASM builds give the same landmarks', { skip }, async () => {
       assert.ok(Math.abs(res.confidence - native[i].confidence) < 1e-4);
     });
     assert.ok(maxDiff < 1e-3, `max landmark difference native vs WASM: ${maxDiff} px`);
+  } finally {
+    rmSync(dir, { recursive: true, force: true });
+  }
+});
+
+// The core's HOG and regression loops are written so that the compiler vectorises them without
+// reordering any float operation (wasm/src/hog.cpp): the vectorised builds (native SSE, WASM
+// SIMD) must then track exactly as a build with no vectorisation at all.
+test('SIMD and scalar builds track a shared clip the same (within 1e-3 px)', { skip: skip || (existsSync(NATIVE_SCALAR) ? false : 'needs build/native/native_track_scalar (bash wasm/build-native.sh)') || SKIP_SHARED || SKIP_FFMPEG }, async () => {
+  const W = 640, H = 480, FRAMES = 60;
+  const dir = mkdtempSync(join(tmpdir(), 'aumotion-simd-'));
+  try {
+    const raw = join(dir, 'clip.rgba');
+    const r0 = spawnSync('ffmpeg', ['-v', 'error', '-y', '-i', join(SHARED, 'videos', 'liveportrait_driving--d0.mp4'), '-frames:v', String(FRAMES),
+      '-vf', `scale=${W}:${H}:force_original_aspect_ratio=decrease,pad=${W}:${H}:(ow-iw)/2:(oh-ih)/2`, '-pix_fmt', 'rgba', '-f', 'rawvideo', raw]);
+    assert.equal(r0.status, 0, String(r0.stderr));
+    const run = (bin) => {
+      const r = spawnSync(bin, [join(ROOT, 'models', 'sdm68.bin'), join(ROOT, 'models', 'face_detector.bin'), String(W), String(H), raw], { encoding: 'utf8', maxBuffer: 1 << 26 });
+      assert.equal(r.status, 0, r.stderr);
+      return r.stdout.trim().split('\n').map((l) => JSON.parse(l));
+    };
+    const scalar = run(NATIVE_SCALAR), simd = run(NATIVE);
+    const bytes = readFileSync(raw);
+    const wasm = await createFaceTracker();
+    assert.equal(scalar.length, FRAMES);
+    let native = 0, web = 0, faces = 0;
+    scalar.forEach((s, i) => {
+      const w = wasm.process(new Uint8Array(bytes.buffer, bytes.byteOffset + i * W * H * 4, W * H * 4), W, H, i);
+      assert.equal(simd[i].face, s.face, `frame ${i}: face, native SIMD vs scalar`);
+      assert.equal(w.face, s.face === 1, `frame ${i}: face, WASM vs scalar`);
+      faces += s.face;
+      for (let k = 0; k < 136; k++) {
+        native = Math.max(native, Math.abs(simd[i].landmarks[k] - s.landmarks[k]));
+        web = Math.max(web, Math.abs(w.landmarks[k] - s.landmarks[k]));
+      }
+    });
+    assert.ok(faces >= FRAMES - 2, `a face on ${faces} of ${FRAMES} frames`);
+    assert.ok(native <= 1e-3, `native SIMD vs scalar: ${native} px`);
+    assert.ok(web <= 1e-3, `WASM SIMD vs native scalar: ${web} px`);
+    wasm.dispose();
   } finally {
     rmSync(dir, { recursive: true, force: true });
   }

@@ -47,16 +47,18 @@ HogExtractor::HogExtractor() {
 }
 
 // Polynomial atan2 (max error ~0.0015 rad): ~4x cheaper than libm and identical in WASM/native.
+// Written with selects, not branches, so the gradient loop that calls it vectorises (WASM SIMD,
+// SSE): every lane does the same IEEE operations as the scalar code, so the results are identical.
 static inline float fastAtan2(float y, float x) {
   const float ax = std::fabs(x), ay = std::fabs(y);
-  const float mx = ax > ay ? ax : ay, mn = ax > ay ? ay : ax;
-  if (mx == 0.0f) return 0.0f;
-  const float a = mn / mx, s = a * a;
+  const bool steep = ay > ax;
+  const float mx = steep ? ay : ax, mn = steep ? ax : ay;
+  const float a = mn / (mx == 0.0f ? 1.0f : mx), s = a * a;
   float r = ((-0.0464964749f * s + 0.15931422f) * s - 0.327622764f) * s * a + a;
-  if (ay > ax) r = 1.57079637f - r;
-  if (x < 0) r = 3.14159274f - r;
-  if (y < 0) r = -r;
-  return r;
+  r = steep ? 1.57079637f - r : r;
+  r = x < 0 ? 3.14159274f - r : r;
+  r = y < 0 ? -r : r;
+  return mx == 0.0f ? 0.0f : r;
 }
 
 // Samples an (S x S) grid centred on the landmark along the patch axes. When the whole grid is
@@ -88,24 +90,34 @@ void HogExtractor::sample(const GrayView& img, Point2 centre, Point2 ux, Point2 
 void HogExtractor::describe(const GrayView& img, Point2 centre, Point2 ux, Point2 uy, float* out) {
   constexpr int S = kHogGrid + 2;
   sample(img, centre, ux, uy);
-  for (float& v : hist_) v = 0.0f;
+  // Gradients, magnitudes and orientation bins for the whole grid first: a loop without stores
+  // to shared cells, which the compiler vectorises; the voting below scatters and stays scalar.
   const float binScale = kHogBins / 6.28318548f;
   for (int v = 0; v < kHogGrid; ++v) {
+    const float* row = samples_ + (v + 1) * S + 1;
+    float* m0 = mag0_ + v * kHogGrid;
+    float* m1 = mag1_ + v * kHogGrid;
+    int* bin = bin_ + v * kHogGrid;
     for (int u = 0; u < kHogGrid; ++u) {
-      const float* s = samples_ + (v + 1) * S + (u + 1);
-      const float gx = s[1] - s[-1], gy = s[S] - s[-S];
+      const float gx = row[u + 1] - row[u - 1], gy = row[u + S] - row[u - S];
       const float mag = std::sqrt(gx * gx + gy * gy);
       const float b = (fastAtan2(gy, gx) + 3.14159274f) * binScale;
       const int bi = int(b);
       const float fb = b - float(bi);
-      const int b0 = bi & (kHogBins - 1), b1 = (bi + 1) & (kHogBins - 1);
-      const float m1 = mag * fb, m0 = mag - m1;
-      const Tap& tap = taps_[v * kHogGrid + u];
-      for (int k = 0; k < 4; ++k) {
-        float* cell = hist_ + tap.cell[k];
-        cell[b0] += tap.weight[k] * m0;
-        cell[b1] += tap.weight[k] * m1;
-      }
+      m1[u] = mag * fb;
+      m0[u] = mag - m1[u];
+      bin[u] = bi;
+    }
+  }
+  for (float& v : hist_) v = 0.0f;
+  for (int i = 0; i < kHogGrid * kHogGrid; ++i) {
+    const int b0 = bin_[i] & (kHogBins - 1), b1 = (bin_[i] + 1) & (kHogBins - 1);
+    const float m0 = mag0_[i], m1 = mag1_[i];
+    const Tap& tap = taps_[i];
+    for (int k = 0; k < 4; ++k) {
+      float* cell = hist_ + tap.cell[k];
+      cell[b0] += tap.weight[k] * m0;
+      cell[b1] += tap.weight[k] * m1;
     }
   }
   for (int i = 0; i < kHogDims; ++i) out[i] = hist_[i];

@@ -55,6 +55,10 @@ class HogExtractor {
   Tap taps_[kHogGrid * kHogGrid];
   float hist_[kHogDims + kHogBins];
   float samples_[(kHogGrid + 2) * (kHogGrid + 2)];
+  // Per gradient sample: the magnitude split between its two orientation bins, and the lower bin.
+  float mag0_[kHogGrid * kHogGrid];
+  float mag1_[kHogGrid * kHogGrid];
+  int bin_[kHogGrid * kHogGrid];
 };
 
 }  // namespace aumotion
