@@ -39,7 +39,9 @@ const COLD_REPS = QUICK ? 1 : 5; // fresh pages per pipeline (median)
 const PASSES = QUICK ? 1 : 2; // timed passes over each clip per page
 const COLD_FRAMES = QUICK ? 4 : 30; // frames after the first, before the memory reading
 const BLOCK = 10; // frames per pipeline turn in the interleaved timing
-const GOAL_FRAME = 0.5, GOAL_COLD = 1.0; // ours/MediaPipe goals (issue 7)
+// ours/MediaPipe goals, issue 15 ("speed at the floor"; issue 7's were 0.5x and 1x)
+const GOAL_FRAME = 0.15, GOAL_COLD = 0.5;
+const GOAL_DETECT_MS = 3; // the CNN detector per 640x480 frame, 1 thread (issues 13 and 15)
 const TEACHER = join(SHARED, 'teacher', 'face_landmarker.task');
 const HAVE_MP = HAVE_SHARED && existsSync(TEACHER);
 const NA_MP = 'n/a (needs ../shared)';
@@ -415,7 +417,7 @@ function profile(t) {
 
 // What would make a stage faster: fixed prose, the numbers come from the run.
 const FIX = {
-  track: (ms, share) => `**SDM tracking** (${fmt(ms)} ms, ${share}% of the frame): per tracked frame the core converts the whole RGBA frame to grey and builds a pyramid over all of it (\`pyramid_.build\` in wasm/src/face_tracker.cpp), then each of the 5 stages and the confidence head resample 68 HOG patches. The core is built with \`-msimd128\` but only auto-vectorised. Issue-sized fix: split the time natively first (perf on build/native/native_track), then build the grey pyramid only inside the previous face box plus a margin while tracking, and vectorise the HOG patch resampling and binning with wasm_simd128.h intrinsics; acceptance = track median halved on this bench, NME unchanged (tests/tracker-shared.test.js).`,
+  track: (ms, share) => `**SDM tracking** (${fmt(ms)} ms, ${share}% of the frame; goal ≤ 2 ms): per tracked frame the core converts the whole RGBA frame to grey and builds a pyramid over all of it (\`pyramid_.build\` in wasm/src/face_tracker.cpp), then each of the 5 stages resamples 68 HOG patches (18×18 bilinear samples each) and applies its regression (8,704 features × rank 48, float, ~1.7 MB of weights a stage). The HOG gradient pass is vectorised (wasm/src/hog.cpp); measured natively (perf on build/native/native_track, pyfeat clip), the tracker's time splits into the HOG descriptor (gradients, the scalar vote scatter, normalisation: ~1/3), the regression (~1/3; int8 weights dequantised in the loop measured slower in WASM), the patch resampling (~1/5) and the grey conversion (~1/10). Next: build the grey pyramid only inside the previous face box plus a margin while tracking, and resample each patch row with SIMD coordinates; acceptance = the track median here at ≤ 2 ms with tests/core-parity.test.js (SIMD = scalar) and the NME tests unchanged.`,
   au: (ms, share) => `**AU stage** (${fmt(ms)} ms, ${share}% of the frame; the int8 CNN in onnxruntime-web, timed alone at the figures in the stage table). Issue-sized fix: run the AU model in a worker on frame n while the tracker works on frame n+1 (the crop is 27 KB to post), so it overlaps tracking instead of adding to it; acceptance = whole frame within 0.5 ms of the track stage here, AU output unchanged.`,
   crop: (ms, share) => `**Aligned crop** (${fmt(ms)} ms, ${share}% of the frame): fix: sample the 96 px crop straight from the frame (one bilinear pass) if it uses an intermediate.`,
   other: (ms, share) => `**process() beyond its stages** (${fmt(ms)} ms, ${share}% of the frame): JS glue and the async hop of the AU call. Fix: if it stays above 0.5 ms on a quiet machine, record a Chromium CPU profile of process() (CDP \`Profiler.start\` on this page) and remove what it shows.`,
@@ -492,12 +494,17 @@ function analysis(rows, cold, chromium) {
     if (ranked[1] && ranked[1][1].ms > 0.2 * wholeMean) out.push(`- ${FIX[ranked[1][0]](ranked[1][1].ms, Math.round((100 * ranked[1][1].ms) / wholeMean))}`);
     out.push('');
   }
-  // Detection: not in the median, but the first frame and every re-acquisition pay it.
-  const det = mean(rows.map((r) => r.timing[1]?.stages.detect.median).filter((v) => v != null));
+  // Detection: not in the median, but the first frame and every re-acquisition pay it. The pipeline
+  // runs the CNN detector then the fit (acquire); Haar + fit only for grey frames or detector: false.
+  const stageMean = (name) => mean(rows.map((r) => r.timing[1]?.stages[name]?.median).filter((v) => v != null));
+  const cnn = stageMean('cnnDetect'), acquire = stageMean('cnnAcquire'), haar = stageMean('detect');
   const mpMed = mean(rows.map((r) => r.timing[1]?.mediapipe?.median).filter((v) => v != null));
-  if (det != null && mpMed != null) {
-    out.push(`Detection + fit (the first frame and each re-acquisition; not in the medians): ${fmt(det)} ms, ${fmtRatio(det / mpMed)} MediaPipe's median frame. ` +
-      (det > GOAL_FRAME * mpMed ? `Such a frame alone misses the per-frame goal. Fix (issue-sized): lower \`detectorMaxInputSide\` from 320 px for faces that fill the frame, or run the detector in a worker and keep showing the last pose while it runs; acceptance = detect+fit ≤ ${fmt(GOAL_FRAME * mpMed)} ms here with the shared-data detection rate unchanged.` : 'Within the per-frame goal even then.'));
+  if (cnn != null && acquire != null && mpMed != null) {
+    out.push(`**Detection** (the first frame and each re-acquisition; not in the medians): the CNN detector ${fmt(cnn)} ms ` +
+      `(goal ≤ ${GOAL_DETECT_MS} ms: ${cnn <= GOAL_DETECT_MS ? 'met' : 'missed'}); with the fit that follows, ${fmt(acquire)} ms, ` +
+      `${fmtRatio(acquire / mpMed)} MediaPipe's median frame: ${acquire <= GOAL_FRAME * mpMed ? 'within the per-frame goal even then' : 'such a frame alone misses the per-frame goal'}. ` +
+      (haar != null ? `Haar + fit, the path for grey frames only: ${fmt(haar)} ms. ` : '') +
+      (cnn > GOAL_DETECT_MS ? 'Next: time its parts here (`FaceDetector.lastMs`: prepare, inference, decode, the refinement pass for small or rolled faces) and cut the largest.' : ''));
     out.push('');
   }
   // Cold start.
@@ -505,7 +512,7 @@ function analysis(rows, cold, chromium) {
   if (c && m) {
     const r1 = c.coldMs / m.coldMs;
     const big = [...c.files].sort((a, b) => b.bytes - a.bytes)[0];
-    out.push(`**Cold start** (goal: ours ≤ MediaPipe's): ${fmt(c.coldMs, 0)} ms vs ${fmt(m.coldMs, 0)} ms, ${fmtRatio(r1)}: ${r1 <= GOAL_COLD ? 'met' : 'missed'}` +
+    out.push(`**Cold start** (goal: ours ≤ ${GOAL_COLD}× MediaPipe's): ${fmt(c.coldMs, 0)} ms vs ${fmt(m.coldMs, 0)} ms, ${fmtRatio(r1)}: ${r1 <= GOAL_COLD ? 'met' : 'missed'}` +
       (cold.ours2 ? ` (2 threads: ${fmt(cold.ours2.coldMs, 0)} ms, ${fmtRatio(cold.ours2.coldMs / m.coldMs)})` : '') + '. ' +
       `Ours downloads ${MB(c.bytes)} (${MB(c.gzip)} gzipped) against MediaPipe's ${MB(m.bytes)} (${MB(m.gzip)}); the largest file is \`${big.path}\` (${MB(big.bytes)}, ${Math.round((100 * big.bytes) / c.bytes)}% of ours).`);
     out.push('');
