@@ -7,6 +7,7 @@ import { basename, extname, join, resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { createAumotion } from '../web/src/pipeline.js';
 import { trackFile } from '../web/src/node/trackFile.js';
+import { probeAsync } from '../web/src/node/ffmpegSource.js';
 import { trackFiles } from '../web/src/node/trackPool.js';
 import { loadClip, measureThroughput, syntheticClip } from '../web/src/node/throughput.js';
 import { parseTrackDocument } from '../web/src/trackExport.js';
@@ -176,10 +177,12 @@ function writeAtomic(path, bytes) {
 
 async function trackForExport(input) {
   if (/\.json$/i.test(input)) return parseTrackDocument(readFileSync(input, 'utf8'));
+  const info = probeAsync(input); // while the pipeline loads; trackFile reports its error
+  info.catch(() => {});
   const pipeline = await createAumotion({ au: { threads: 1 } });
   const bar = progress([input]);
   try {
-    return await trackFile(pipeline, input, { onProgress: (done, total) => bar.update(0, done, total) });
+    return await trackFile(pipeline, input, { info, onProgress: (done, total) => bar.update(0, done, total) });
   } finally {
     bar.end();
     await pipeline.dispose();

@@ -127,6 +127,20 @@ test('track: a folder, in parallel (--jobs 2) gives the same files as one job; -
   }
 });
 
+test('track without ffmpeg installed: exit 1, one line naming the missing tool [NO_FFMPEG]', { skip: SKIP_FFMPEG }, () => {
+  const dir = mkdtempSync(join(tmpdir(), 'aumotion-noffmpeg-'));
+  try {
+    const img = join(dir, 'face.png');
+    ffmpeg(['-f', 'lavfi', '-i', 'color=c=gray:s=64x48', '-frames:v', '1', img]);
+    const r = spawnSync(process.execPath, [CLI, 'track', img, '-o', join(dir, 'out.json')], { encoding: 'utf8', env: { ...process.env, PATH: join(dir, 'empty') } });
+    assert.equal(r.status, 1, r.stderr);
+    assert.match(r.stderr, /ffmpeg and ffprobe are needed to decode media: install ffmpeg .*\[NO_FFMPEG\]/);
+    assert.equal(existsSync(join(dir, 'out.json')), false);
+  } finally {
+    rmSync(dir, { recursive: true, force: true });
+  }
+});
+
 test('export and bench: --help, usage errors', () => {
   for (const cmd of ['track', 'export', 'bench']) {
     const r = run(cmd, '--help');

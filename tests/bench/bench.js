@@ -26,6 +26,7 @@ import { ROOT, SHARED, HAVE_SHARED, HAVE_FFMPEG, faceFrames } from '../helpers/f
 import { HAVE_CHROMIUM, CHROMIUM_ARGS, IMPORT_MAP, serveRepo, launchChromium } from '../helpers/browser.js';
 import { stats, timeStages } from './stages.js';
 import { loadClip, measureThroughput } from '../../web/src/node/throughput.js';
+import { cliBenchMissing, cliTable, measureCliVsMediapipe } from './cli_vs_mediapipe.mjs';
 import { auResponseSection, loadEval } from './auResponseSection.js';
 
 const W = 640, H = 480;
@@ -538,7 +539,7 @@ function agreeCells(a) {
   return `${fmt(a.mae, 3)} / ${fmt(a.maeRaw, 3)} | ${fmt(a.r, 2)} / ${fmt(a.rRaw, 2)} (${a.activeAus}) | ${fmt(a.yaw, 1)} (${signed(a.yawBias)}) | ${fmt(a.pitch, 1)} (${signed(a.pitchBias)}) | ${fmt(a.roll, 1)} (${signed(a.rollBias)})`;
 }
 
-function report({ rows, chromium, cold, startedAt, seconds, load0, load1 }) {
+function report({ rows, chromium, cold, cli, startedAt, seconds, load0, load1 }) {
   const mp = (v) => (HAVE_MP ? v : NA_MP);
   const L = [];
   L.push('# Benchmarks', '');
@@ -658,6 +659,15 @@ function report({ rows, chromium, cold, startedAt, seconds, load0, load1 }) {
     }
     L.push('');
   }
+  if (cli) {
+    L.push('## `aumotion track` vs MediaPipe\'s native Python build (whole process)', '');
+    if (cli.skipped) L.push(`Not measured: ${cli.skipped}.`, '');
+    else {
+      const { lines, ratio } = cliTable(cli.rows);
+      L.push(`A user batch-processing clips (\`tests/bench/cli_vs_mediapipe.mjs\`): the whole process of \`aumotion track <clip> -o out.json --jobs 1\` (Node start, WASM and models, ffmpeg decode, every frame, the JSON) against \`tests/bench/mediapipe_video.py\` (Python start, mediapipe import, model load, OpenCV decode, Face Landmarker VIDEO mode with blendshapes) on the same clips, the full clips; alternating runs, median of ${cli.reps}.`, '', ...lines, '',
+        `All clips: ours/MediaPipe ${ratio.toFixed(2)}× (goal ≤ 0.5×: ${ratio <= 0.5 ? 'met' : 'missed'}).`, '');
+    }
+  }
   L.push(...analysis(rows, cold, chromium));
   return L.join('\n');
 }
@@ -752,7 +762,10 @@ async function main() {
   }
   const access = await benchVideoAccess(real ? CLIPS.slice(0, 2) : []);
   for (const a of access ?? []) console.log(`video access ${a.clip}: ${a.runs.map((r) => `${r.way}${r.rate ? 'x' + r.rate : ''} ${r.processed}/${r.total} ${fmt(r.fps, 0)} fps`).join(', ')}`);
-  const md = report({ rows, chromium, cold, startedAt, seconds: (performance.now() - t0) / 1000, load0, load1: loadavg() }) + '\n' +
+  const cliMissing = real ? cliBenchMissing() : 'no shared clips';
+  const cli = cliMissing ? { skipped: cliMissing } : { reps: 3, rows: measureCliVsMediapipe(CLIPS.map((c) => join(SHARED, 'videos', c)), { reps: 3 }) };
+  if (cli.rows) console.log(`cli vs MediaPipe native: ${cliTable(cli.rows).ratio.toFixed(2)}x`);
+  const md = report({ rows, chromium, cold, cli, startedAt, seconds: (performance.now() - t0) / 1000, load0, load1: loadavg() }) + '\n' +
     [...videoAccessSection(access), ...auResponseSection(loadEval(ROOT))].join('\n');
   if (QUICK) {
     if (process.env.BENCH_DEBUG) console.log(md);

@@ -6,18 +6,47 @@ import { AumotionError } from '../aumotionError.js';
 import { looksLikeMp4, looksLikeText } from '../mediaSniff.js';
 
 
-let ffmpegChecked = null;
-/** Throws an AumotionError (NO_FFMPEG) naming the missing tool when ffmpeg/ffprobe are not installed. */
-export function requireFfmpeg() {
-  if (ffmpegChecked === null) {
-    ffmpegChecked = ['ffmpeg', 'ffprobe'].every((tool) => spawnSync(tool, ['-version'], { stdio: 'ignore' }).status === 0);
-  }
-  if (!ffmpegChecked) throw new AumotionError('NO_FFMPEG', 'ffmpeg and ffprobe are needed to decode media: install ffmpeg (e.g. apt-get install ffmpeg)');
+const NO_FFMPEG = 'ffmpeg and ffprobe are needed to decode media: install ffmpeg (e.g. apt-get install ffmpeg)';
+
+/**
+ * The AumotionError (NO_FFMPEG) for a spawn that failed because the tool is not installed, else null.
+ * Read from the real call's spawn error rather than a `-version` check first: each extra process
+ * start costs about 0.1 s, which a one-photo `aumotion track` would pay twice.
+ */
+function missingTool(err) {
+  return err?.code === 'ENOENT' ? new AumotionError('NO_FFMPEG', NO_FFMPEG) : null;
 }
 
-/** Width, height, fps and frame count of the first video stream of `path`. */
+/** Width, height, fps and frame count of the first video stream of `path` (blocks while ffprobe runs). */
 export function probe(path) {
-  requireFfmpeg();
+  checkFile(path);
+  return probeResult(path, spawnSync('ffprobe', probeArgs(path), { encoding: 'utf8' }));
+}
+
+/**
+ * probe(), without blocking: the CLI starts it while the pipeline loads (WASM compile, models), so
+ * the ffprobe process (~0.1-0.2 s) overlaps that instead of adding to it.
+ * @returns {Promise<ReturnType<typeof probe>>}
+ */
+export function probeAsync(path) {
+  return new Promise((resolve, reject) => {
+    checkFile(path);
+    const proc = spawn('ffprobe', probeArgs(path), { stdio: ['ignore', 'pipe', 'pipe'] });
+    let stdout = '', stderr = '', error = null;
+    proc.stdout.on('data', (d) => { stdout += d; });
+    proc.stderr.on('data', (d) => { if (stderr.length < 16384) stderr += d; });
+    proc.on('error', (err) => { error = err; });
+    proc.on('close', (status) => {
+      try {
+        resolve(probeResult(path, { status, stdout, stderr, error }));
+      } catch (err) {
+        reject(err);
+      }
+    });
+  });
+}
+
+function checkFile(path) {
   let size;
   try {
     size = statSync(path).size;
@@ -25,8 +54,17 @@ export function probe(path) {
     throw new AumotionError('NOT_FOUND', `${path}: no such file`);
   }
   if (size === 0) throw new AumotionError('EMPTY', `${path}: the file is empty`);
-  const r = spawnSync('ffprobe', ['-v', 'error', '-select_streams', 'v:0', '-show_entries',
-    'stream=width,height,avg_frame_rate,r_frame_rate,nb_frames,codec_name:format=duration,format_name', '-of', 'json', path], { encoding: 'utf8' });
+}
+
+function probeArgs(path) {
+  return ['-v', 'error', '-select_streams', 'v:0', '-show_entries',
+    'stream=width,height,avg_frame_rate,r_frame_rate,nb_frames,codec_name:format=duration,format_name', '-of', 'json', path];
+}
+
+/** ffprobe's finished run ({ status, stdout, stderr, error }) -> the stream's facts, or the AumotionError. */
+function probeResult(path, r) {
+  const missing = missingTool(r.error);
+  if (missing) throw missing;
   let info;
   try {
     info = JSON.parse(r.stdout || '{}');
@@ -92,6 +130,8 @@ export async function* decodeFrames(path, info = probe(path)) {
   const proc = spawn('ffmpeg', ['-v', 'error', '-nostdin', '-i', path, '-map', '0:v:0', '-vsync', 'passthrough', '-f', 'rawvideo', '-pix_fmt', 'rgba', 'pipe:1'], { stdio: ['ignore', 'pipe', 'pipe'] });
   let stderr = '';
   proc.stderr.on('data', (d) => { if (stderr.length < 16384) stderr += d; });
+  let spawnError = null;
+  proc.on('error', (err) => { spawnError = err; });
   const exited = new Promise((resolve) => proc.on('close', (code) => resolve(code)));
   const frame = new Uint8Array(frameBytes);
   let filled = 0, index = 0;
@@ -115,6 +155,8 @@ export async function* decodeFrames(path, info = probe(path)) {
     if (proc.exitCode === null) proc.kill('SIGKILL');
   }
   const code = await exited;
+  const missing = missingTool(spawnError);
+  if (missing) throw missing;
   const reason = ffmpegReason(stderr) || (code !== 0 ? `ffmpeg exit ${code}` : '');
   // A truncated file: the demuxer reports the missing data ("partial file"); frames short of the
   // container's count with decode errors is a corrupt one. Either way no partial track is returned.

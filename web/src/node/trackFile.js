@@ -1,17 +1,18 @@
 // Runs the pipeline over one image or video file and builds the `aumotion track` document.
 import { toTrackFrame } from '../trackSchema.js';
 import { TRACK_SCHEMA_VERSION, trackDocument } from '../trackExport.js';
-import { decodeFrames, probe } from './ffmpegSource.js';
+import { decodeFrames, probeAsync } from './ffmpegSource.js';
 
 export { TRACK_SCHEMA_VERSION };
 
 /**
  * @param {import('../pipeline.js').Aumotion} pipeline
  * @param {string} path
- * @param {{ onProgress?: (done: number, total: number) => void }} [opts]
+ * @param {{ onProgress?: (done: number, total: number) => void, info?: Promise<object> }} [opts] `info`:
+ *   probeAsync(path) already started (e.g. while the pipeline loaded)
  */
-export async function trackFile(pipeline, path, { onProgress } = {}) {
-  const info = probe(path);
+export async function trackFile(pipeline, path, { onProgress, info: probing } = {}) {
+  const info = await (probing ?? probeAsync(path));
   pipeline.reset(); // each input on its own: no state carried from the previous file
   const frames = [];
   for await (const f of decodeFrames(path, info)) {

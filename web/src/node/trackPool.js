@@ -8,13 +8,14 @@ import { Worker, isMainThread, parentPort, workerData } from 'node:worker_thread
 import { createAumotion } from '../pipeline.js';
 import { trackToCsv, trackToJson } from '../trackExport.js';
 import { trackFile } from './trackFile.js';
+import { probeAsync } from './ffmpegSource.js';
 import { AumotionError, toErrorData } from '../aumotionError.js';
 
 const PIPELINE_OPTIONS = { au: { threads: 1 } }; // one core per job
 
-async function trackOne(pipeline, path, csv, onProgress) {
+async function trackOne(pipeline, path, csv, onProgress, info) {
   try {
-    const doc = await trackFile(pipeline, path, { onProgress });
+    const doc = await trackFile(pipeline, path, { onProgress, info });
     return { json: trackToJson(doc), ...(csv ? { csv: trackToCsv(doc) } : {}), frames: doc.frames.length, framesWithFace: doc.summary.framesWithFace };
   } catch (err) {
     return { error: toErrorData(err) }; // crosses the worker_threads boundary by code
@@ -22,9 +23,12 @@ async function trackOne(pipeline, path, csv, onProgress) {
 }
 
 async function trackSequential(inputs, { csv, onDone, onProgress }) {
+  // The first input's probe runs while the pipeline loads (trackFile awaits it, and reports its error).
+  const first = probeAsync(inputs[0]);
+  first.catch(() => {});
   const pipeline = await createAumotion(PIPELINE_OPTIONS);
   try {
-    for (let i = 0; i < inputs.length; i++) onDone(i, await trackOne(pipeline, inputs[i], csv, (d, t) => onProgress?.(i, d, t)));
+    for (let i = 0; i < inputs.length; i++) onDone(i, await trackOne(pipeline, inputs[i], csv, (d, t) => onProgress?.(i, d, t), i === 0 ? first : undefined));
   } finally {
     await pipeline.dispose();
   }
