@@ -539,6 +539,19 @@ function agreeCells(a) {
   return `${fmt(a.mae, 3)} / ${fmt(a.maeRaw, 3)} | ${fmt(a.r, 2)} / ${fmt(a.rRaw, 2)} (${a.activeAus}) | ${fmt(a.yaw, 1)} (${signed(a.yawBias)}) | ${fmt(a.pitch, 1)} (${signed(a.pitchBias)}) | ${fmt(a.roll, 1)} (${signed(a.rollBias)})`;
 }
 
+/** Start-up against the per-frame cost after it (from the start-up row), each side: where the CLI's time goes. */
+function cliBottleneck(rows) {
+  const up = rows.find((r) => r.startup), clips = rows.filter((r) => !r.startup && r.frames > 1);
+  if (!up || !clips.length) return '';
+  const perFrame = (k) => mean(clips.map((r) => (r[k] - up[k]) / (r.frames - 1)));
+  const ours = perFrame('ours'), theirs = perFrame('mediapipe');
+  const share = mean(clips.map((r) => up.ours / r.ours));
+  return ` Start-up (the one-frame row) is ${fmt(up.ours, 0)} ms for ours and ${fmt(up.mediapipe, 0)} ms for MediaPipe; after it each frame adds ${fmt(ours)} ms for ours (decode and JSON included) and ${fmt(theirs)} ms for MediaPipe. ` +
+    (up.ours > up.mediapipe && share > 0.5
+      ? `On these clips start-up is ${Math.round(100 * share)}% of ours' time, the next bottleneck; per frame ours is already ${fmtRatio(ours / theirs)} MediaPipe's. Every start loads Node and the modules, compiles onnxruntime-web's 14 MB WASM, creates three sessions and loads the core and the SDM model: split it with \`node --cpu-prof bin/aumotion.js track <clip>\` before cutting.`
+      : `The per-frame cost is the larger part: ${fmtRatio(ours / theirs)} MediaPipe's.`);
+}
+
 function report({ rows, chromium, cold, cli, startedAt, seconds, load0, load1 }) {
   const mp = (v) => (HAVE_MP ? v : NA_MP);
   const L = [];
@@ -665,7 +678,7 @@ function report({ rows, chromium, cold, cli, startedAt, seconds, load0, load1 })
     else {
       const { lines, ratio } = cliTable(cli.rows);
       L.push(`A user batch-processing clips (\`tests/bench/cli_vs_mediapipe.mjs\`): the whole process of \`aumotion track <clip> -o out.json --jobs 1\` (Node start, WASM and models, ffmpeg decode, every frame, the JSON) against \`tests/bench/mediapipe_video.py\` (Python start, mediapipe import, model load, OpenCV decode, Face Landmarker VIDEO mode with blendshapes) on the same clips, the full clips; alternating runs, median of ${cli.reps}.`, '', ...lines, '',
-        `All clips: ours/MediaPipe ${ratio.toFixed(2)}× (goal ≤ 0.5×: ${ratio <= 0.5 ? 'met' : 'missed'}).`, '');
+        `All clips: ours/MediaPipe ${ratio.toFixed(2)}× (goal ≤ 0.5×: ${ratio <= 0.5 ? 'met' : 'missed'}).${cliBottleneck(cli.rows)}`, '');
     }
   }
   L.push(...analysis(rows, cold, chromium));
