@@ -6,8 +6,7 @@ import { availableParallelism } from 'node:os';
 import { basename, extname, join, resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { createAumotion } from '../web/src/pipeline.js';
-import { trackFile } from '../web/src/node/trackFile.js';
-import { probeAsync } from '../web/src/node/ffmpegSource.js';
+import { startProbe, trackFile } from '../web/src/node/trackFile.js';
 import { trackFiles } from '../web/src/node/trackPool.js';
 import { loadClip, measureThroughput, syntheticClip } from '../web/src/node/throughput.js';
 import { parseTrackDocument } from '../web/src/trackExport.js';
@@ -177,8 +176,7 @@ function writeAtomic(path, bytes) {
 
 async function trackForExport(input) {
   if (/\.json$/i.test(input)) return parseTrackDocument(readFileSync(input, 'utf8'));
-  const info = probeAsync(input); // while the pipeline loads; trackFile reports its error
-  info.catch(() => {});
+  const info = startProbe(input); // runs while the pipeline loads
   const pipeline = await createAumotion({ au: { threads: 1 } });
   const bar = progress([input]);
   try {

@@ -20,6 +20,13 @@ const skip = existsSync(NATIVE) ? false : 'needs the native build (bash wasm/bui
 const PYTHON = ['python3', 'python'].find((p) => spawnSync(p, ['-c', 'import numpy'], { stdio: 'ignore' }).status === 0);
 const skipPython = skip || (existsSync(LIB) ? false : 'needs build/native/libaumotion.so') || (PYTHON ? false : 'needs python3 with numpy');
 
+/** native_track (or its scalar build) over raw RGBA frames: one parsed JSON line per frame. */
+function nativeTrack(bin, raw, W, H) {
+  const r = spawnSync(bin, [join(ROOT, 'models', 'sdm68.bin'), join(ROOT, 'models', 'face_detector.bin'), String(W), String(H), raw], { encoding: 'utf8', maxBuffer: 1 << 26 });
+  assert.equal(r.status, 0, r.stderr);
+  return r.stdout.trim().split('\n').map((l) => JSON.parse(l));
+}
+
 // Python, through models/au/tracker.py: prints one JSON line.
 function python(code, args = []) {
   const r = spawnSync(PYTHON, ['-c', `import sys, json\nsys.path.insert(0, 'models/au')\nimport tracker\n${code}`, ...args], { cwd: ROOT, encoding: 'utf8', maxBuffer: 1 << 24 });
@@ -102,9 +109,7 @@ test('native and WASM builds give the same landmarks', { skip }, async () => {
   try {
     const raw = join(dir, 'frames.rgba');
     writeFileSync(raw, Buffer.concat(frames.map((f) => Buffer.from(f))));
-    const r = spawnSync(NATIVE, [join(ROOT, 'models', 'sdm68.bin'), join(ROOT, 'models', 'face_detector.bin'), String(W), String(H), raw], { encoding: 'utf8', maxBuffer: 1 << 26 });
-    assert.equal(r.status, 0, r.stderr);
-    const native = r.stdout.trim().split('\n').map((l) => JSON.parse(l));
+    const native = nativeTrack(NATIVE, raw, W, H);
     assert.equal(native.length, frames.length);
     const wasm = await createFaceTracker(); // default options, like native_track
     let maxDiff = 0;
@@ -131,12 +136,7 @@ test('SIMD and scalar builds track a shared clip the same (within 1e-3 px)', { s
     const r0 = spawnSync('ffmpeg', ['-v', 'error', '-y', '-i', join(SHARED, 'videos', 'liveportrait_driving--d0.mp4'), '-frames:v', String(FRAMES),
       '-vf', `scale=${W}:${H}:force_original_aspect_ratio=decrease,pad=${W}:${H}:(ow-iw)/2:(oh-ih)/2`, '-pix_fmt', 'rgba', '-f', 'rawvideo', raw]);
     assert.equal(r0.status, 0, String(r0.stderr));
-    const run = (bin) => {
-      const r = spawnSync(bin, [join(ROOT, 'models', 'sdm68.bin'), join(ROOT, 'models', 'face_detector.bin'), String(W), String(H), raw], { encoding: 'utf8', maxBuffer: 1 << 26 });
-      assert.equal(r.status, 0, r.stderr);
-      return r.stdout.trim().split('\n').map((l) => JSON.parse(l));
-    };
-    const scalar = run(NATIVE_SCALAR), simd = run(NATIVE);
+    const scalar = nativeTrack(NATIVE_SCALAR, raw, W, H), simd = nativeTrack(NATIVE, raw, W, H);
     const bytes = readFileSync(raw);
     const wasm = await createFaceTracker();
     assert.equal(scalar.length, FRAMES);

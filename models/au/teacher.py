@@ -57,21 +57,27 @@ def _orthonormal(R):
     return r
 
 
+def landmarker_options(video, model=TEACHER_PATH):
+    """The Face Landmarker as the teacher (and the bench's native MediaPipe) runs it: one face,
+    blendshapes and the transformation matrix on; VIDEO or IMAGE mode."""
+    from mediapipe.tasks.python import vision
+    from mediapipe.tasks.python.core.base_options import BaseOptions
+    return vision.FaceLandmarkerOptions(
+        base_options=BaseOptions(model_asset_path=str(model)),
+        running_mode=vision.RunningMode.VIDEO if video else vision.RunningMode.IMAGE,
+        num_faces=1,
+        output_face_blendshapes=True,
+        output_facial_transformation_matrixes=True,
+    )
+
+
 class Teacher:
     def __init__(self, video=False, model=TEACHER_PATH):
         import mediapipe as mp
         from mediapipe.tasks.python import vision
-        from mediapipe.tasks.python.core.base_options import BaseOptions
         self._mp = mp
         self.video = video
-        opts = vision.FaceLandmarkerOptions(
-            base_options=BaseOptions(model_asset_path=str(model)),
-            running_mode=vision.RunningMode.VIDEO if video else vision.RunningMode.IMAGE,
-            num_faces=1,
-            output_face_blendshapes=True,
-            output_facial_transformation_matrixes=True,
-        )
-        self._lm = vision.FaceLandmarker.create_from_options(opts)
+        self._lm = vision.FaceLandmarker.create_from_options(landmarker_options(video, model))
         self.names = None
 
     def __call__(self, rgb, timestamp_ms=None):

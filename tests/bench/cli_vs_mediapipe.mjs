@@ -12,6 +12,7 @@ import { tmpdir } from 'node:os';
 import { basename, join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { ROOT } from '../helpers/fixtures.js';
+import { stats } from './stages.js';
 
 /** Why the comparison cannot run here (python3 with mediapipe and opencv), or null. */
 export function cliBenchMissing() {
@@ -26,8 +27,6 @@ function timed(cmd, argv) {
   if (r.status !== 0) throw new Error(`${cmd} ${argv.join(' ')}: ${r.stderr}`);
   return { ms, out: r.stdout };
 }
-
-const median = (v) => [...v].sort((a, b) => a - b)[v.length >> 1];
 
 /**
  * @returns {{ clip: string, frames: number, ours: number, mediapipe: number }[]} whole-process ms,
@@ -48,7 +47,7 @@ export function measureCliVsMediapipe(clips, { reps = 3 } = {}) {
         theirs.push(mp.ms);
         frames = JSON.parse(mp.out).frames;
       }
-      return { clip: clip === one ? `start-up: one frame of ${basename(clips[0])}` : basename(clip), frames, ours: median(ours), mediapipe: median(theirs), startup: clip === one };
+      return { clip: clip === one ? `start-up: one frame of ${basename(clips[0])}` : basename(clip), frames, ours: stats(ours).median, mediapipe: stats(theirs).median, startup: clip === one };
     });
   } finally {
     rmSync(dir, { recursive: true, force: true });

@@ -12,20 +12,19 @@ from pathlib import Path
 import cv2
 import mediapipe as mp
 from mediapipe.tasks.python import vision
-from mediapipe.tasks.python.core.base_options import BaseOptions
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "models" / "au"))
+from teacher import TEACHER_PATH, landmarker_options  # noqa: E402  (the teacher's own settings)
 
 
 def main():
     video = sys.argv[1]
-    model = sys.argv[2] if len(sys.argv) > 2 else str(ROOT.parent / "shared" / "data" / "teacher" / "face_landmarker.task")
-    opts = vision.FaceLandmarkerOptions(base_options=BaseOptions(model_asset_path=model), running_mode=vision.RunningMode.VIDEO,
-                                        num_faces=1, output_face_blendshapes=True, output_facial_transformation_matrixes=True)
+    model = sys.argv[2] if len(sys.argv) > 2 else TEACHER_PATH
     cap = cv2.VideoCapture(video)
     fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
     frames = faces = 0
-    with vision.FaceLandmarker.create_from_options(opts) as landmarker:
+    with vision.FaceLandmarker.create_from_options(landmarker_options(True, model)) as landmarker:
         while True:
             ok, bgr = cap.read()
             if not ok:

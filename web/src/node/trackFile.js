@@ -6,10 +6,20 @@ import { decodeFrames, probeAsync } from './ffmpegSource.js';
 export { TRACK_SCHEMA_VERSION };
 
 /**
+ * probeAsync(path) started now, for a trackFile() call later (e.g. after the pipeline has loaded):
+ * its failure is reported by that call, so it must not count as an unhandled rejection meanwhile.
+ */
+export function startProbe(path) {
+  const info = probeAsync(path);
+  info.catch(() => {});
+  return info;
+}
+
+/**
  * @param {import('../pipeline.js').Aumotion} pipeline
  * @param {string} path
  * @param {{ onProgress?: (done: number, total: number) => void, info?: Promise<object> }} [opts] `info`:
- *   probeAsync(path) already started (e.g. while the pipeline loaded)
+ *   startProbe(path), called while the pipeline loaded
  */
 export async function trackFile(pipeline, path, { onProgress, info: probing } = {}) {
   const info = await (probing ?? probeAsync(path));

@@ -7,8 +7,7 @@
 import { Worker, isMainThread, parentPort, workerData } from 'node:worker_threads';
 import { createAumotion } from '../pipeline.js';
 import { trackToCsv, trackToJson } from '../trackExport.js';
-import { trackFile } from './trackFile.js';
-import { probeAsync } from './ffmpegSource.js';
+import { startProbe, trackFile } from './trackFile.js';
 import { AumotionError, toErrorData } from '../aumotionError.js';
 
 const PIPELINE_OPTIONS = { au: { threads: 1 } }; // one core per job
@@ -23,9 +22,7 @@ async function trackOne(pipeline, path, csv, onProgress, info) {
 }
 
 async function trackSequential(inputs, { csv, onDone, onProgress }) {
-  // The first input's probe runs while the pipeline loads (trackFile awaits it, and reports its error).
-  const first = probeAsync(inputs[0]);
-  first.catch(() => {});
+  const first = startProbe(inputs[0]); // runs while the pipeline loads
   const pipeline = await createAumotion(PIPELINE_OPTIONS);
   try {
     for (let i = 0; i < inputs.length; i++) onDone(i, await trackOne(pipeline, inputs[i], csv, (d, t) => onProgress?.(i, d, t), i === 0 ? first : undefined));
