@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "tools"))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "detector"))
 import native  # noqa: E402
 from landmarks import load_set, mirrored, nme_outer_eye  # noqa: E402
 
@@ -210,32 +211,111 @@ def evaluate(model, grays, shapes, inits):
             "failure_rate_10pct": float((errs > 0.10).mean()), "count": len(errs)}, errs, np.array(confs)
 
 
-def train_confidence(model, pre_model, mean, grays, shapes, rng, patch):
+def dim_webcam(img, rng):
+    """A dim room's webcam (gray or RGB uint8): darkened (x0.2-0.65), read and shot noise, then JPEG
+    at a low quality (20-70), drawn at random per image. The confidence head must score a correct fit
+    on such a frame as a face (and an off-face fit on it as not one): the tracker meets them."""
+    import cv2
+    x = img.astype(np.float32) * rng.uniform(0.2, 0.65)
+    x = x + rng.normal(0, 1, x.shape) * (rng.uniform(1, 4) + rng.uniform(0.6, 1.6) * np.sqrt(x))
+    x = np.clip(x, 0, 255).astype(np.uint8)
+    ok, enc = cv2.imencode(".jpg", x, [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(20, 71))])
+    return np.ascontiguousarray(cv2.imdecode(enc, cv2.IMREAD_UNCHANGED))
+
+
+ACQUIRE_REFITS = 2  # FaceTracker::acquire: two more fits after the first, each from the last fit's similarity
+
+
+def rolled_start(mean, upright, roll, prior):
+    """The tracker's start for a detection (FaceTracker::initialFromRolledBox): the mean shape in the
+    upright 68-landmark box, rolled about the box centre."""
+    shape = place_in_box(mean, upright, prior)
+    if not abs(roll) >= 0.02:
+        return shape
+    c = np.array([upright[0] + upright[2] / 2, upright[1] + upright[3] / 2], np.float32)
+    R = np.array([[math.cos(roll), -math.sin(roll)], [math.sin(roll), math.cos(roll)]], np.float32)
+    return ((shape - c) @ R.T + c).astype(np.float32)
+
+
+def acquire_fit(model, mean, gray, init, refits=ACQUIRE_REFITS):
+    """A fit from `init`, then `refits` more, each from the last fit's similarity (FaceTracker::acquire).
+    Returns (shape, confidence, the start of the last fit)."""
+    pred, conf = model.fit(gray, init)
+    for _ in range(refits):
+        init = apply_sim(similarity(mean, pred), mean)
+        pred, conf = model.fit(gray, init)
+    return pred, conf, init
+
+
+def detector_fits(detector, model, mean, prior, rgb, gt):
+    """What the face detector proposes on one view of a labelled face, fitted as FaceTracker::acquire
+    does: (gray, start of the last fit, NME, whether the fit's centre lies inside the labelled face)."""
+    from detector_runtime import acquire_starts
+    gray = np.ascontiguousarray(native.rgb_to_gray(np.ascontiguousarray(rgb)))
+    x0, y0 = gt.min(0)
+    x1, y1 = gt.max(0)
+    out = []
+    for upright, roll in acquire_starts(detector(rgb)):
+        pred, _, init = acquire_fit(model, mean, gray, rolled_start(mean, np.array(upright, np.float32), roll, prior))
+        cx, cy = pred.mean(0)
+        out.append((gray, init, nme_outer_eye(pred, gt), bool(x0 <= cx <= x1 and y0 <= cy <= y1)))
+    return out
+
+
+def train_confidence(model, pre_model, mean, grays, shapes, seed, patch, rgbs=(), prior=None):
     """Linear face/not-face score on the features the last stage reads (at the shape before its
     update: the runtime reuses them, so confidence costs no extra HOG pass), Platt-calibrated.
 
     Positives: fits from realistic inits that converged. Negatives: fits started off the face
-    (shifted, wrong scale, upside down, textureless/noise images), i.e. what tracking a face that
-    left the frame looks like."""
-    feats, labels = [], []
-    for img, gt in zip(grays, shapes):
+    (shifted, wrong scale, upside down, a small face inside the face, textureless/noise images),
+    i.e. what tracking a face that left the frame, or a false detection, looks like. Every face
+    counts twice: as photographed and through dim_webcam() (a head trained on clean photos only
+    scored most correct fits on dark, noisy frames near 0).
+    Its own generator (seeded from `seed`): a full training and --retrain-confidence give the same head."""
+    rng = np.random.default_rng([seed, 2])
+    feats, labels, near_miss = [], [], []
+    for img0, gt in zip(grays, shapes):
         a, b, tx, ty = similarity(mean, gt)
         s = math.hypot(a, b)
-        cases = [(img, sample_inits(mean, gt, rng, 1, (0.06, 0.06))[0])]
-        ang = rng.uniform(0, 2 * math.pi)
-        shift = rng.uniform(0.9, 1.6) * s
-        cases.append((img, apply_sim(np.array([s, 0, tx + shift * math.cos(ang), ty + shift * math.sin(ang)], np.float32), mean)))
-        sc = s * (rng.uniform(0.3, 0.5) if rng.random() < 0.5 else rng.uniform(2.0, 3.0))
-        cases.append((img, apply_sim(np.array([sc, 0, tx + rng.normal(0, 0.3 * s), ty + rng.normal(0, 0.3 * s)], np.float32), mean)))
-        flipped = np.ascontiguousarray(img[::-1])
-        cases.append((flipped, apply_sim(np.array([s, 0, tx, img.shape[0] - 1 - ty], np.float32), mean)))
-        for k, (im, init) in enumerate(cases):
-            pred, _ = model.fit(im, init)
-            err = nme_outer_eye(pred, gt) if k == 0 else 1.0
-            if 0.08 < err < 0.25:
-                continue  # ambiguous: neither a clean fit nor clearly off the face
-            feats.append(last_stage_features(pre_model, mean, im, init, patch))
-            labels.append(1.0 if err <= 0.08 else 0.0)
+        for img in (img0, dim_webcam(img0, rng)):
+            cases = [(img, sample_inits(mean, gt, rng, 1, (0.06, 0.06))[0])]
+            ang = rng.uniform(0, 2 * math.pi)
+            shift = rng.uniform(0.9, 1.6) * s
+            cases.append((img, apply_sim(np.array([s, 0, tx + shift * math.cos(ang), ty + shift * math.sin(ang)], np.float32), mean)))
+            sc = s * (rng.uniform(0.3, 0.5) if rng.random() < 0.5 else rng.uniform(2.0, 3.0))
+            cases.append((img, apply_sim(np.array([sc, 0, tx + rng.normal(0, 0.3 * s), ty + rng.normal(0, 0.3 * s)], np.float32), mean)))
+            flipped = np.ascontiguousarray(img[::-1])
+            cases.append((flipped, apply_sim(np.array([s, 0, tx, img.shape[0] - 1 - ty], np.float32), mean)))
+            # a small "face" inside the face (an eye and brow, a nostril pair): what a detector
+            # proposes on a close-up whose face fills the frame
+            cx, cy = gt[rng.integers(68)] + rng.normal(0, 0.1 * s, 2)
+            cases.append((img, apply_sim(np.array([s * rng.uniform(0.12, 0.35), 0, cx, cy], np.float32), mean)))
+            for k, (im, init) in enumerate(cases):
+                pred, _ = model.fit(im, init)
+                err = nme_outer_eye(pred, gt) if k == 0 else 1.0
+                if 0.08 < err < 0.25:
+                    # ambiguous: neither a clean fit nor clearly off the face; not trained on, but
+                    # the threshold below keeps the clearly wrong ones (> 12 %) out
+                    if err > 0.12:
+                        near_miss.append(last_stage_features(pre_model, mean, im, init, patch))
+                    continue
+                feats.append(last_stage_features(pre_model, mean, im, init, patch))
+                labels.append(1.0 if err <= 0.08 else 0.0)
+    if len(rgbs):
+        from common import tight_crop
+        from detector_runtime import OnnxDetector
+        detector = OnnxDetector(ROOT / "models" / "face_detector.onnx")
+        for rgb, gt in zip(rgbs, shapes):
+            tight, tight_gt = tight_crop(rgb, gt)
+            views = [(rgb, gt), (tight, tight_gt)]
+            views += [(dim_webcam(v, rng), g) for v, g in views]
+            for view, g in views:
+                for gray, init, err, inside in detector_fits(detector, model, mean, prior, view, g):
+                    if err <= 0.08 or (err >= 0.25 and inside):
+                        feats.append(last_stage_features(pre_model, mean, gray, init, patch))
+                        labels.append(1.0 if err <= 0.08 else 0.0)
+                    elif 0.12 < err < 0.25:
+                        near_miss.append(last_stage_features(pre_model, mean, gray, init, patch))
     for _ in range(len(grays) // 4):  # textureless and noise frames (lens cap, blank wall)
         kind = rng.integers(3)
         if kind == 0:
@@ -257,8 +337,20 @@ def train_confidence(model, pre_model, mean, grays, shapes, rng, patch):
     bias = float(y.mean() - mx @ w)
     score = (Xt @ w + bias).numpy()
     a, b = platt(score, y)
-    return {"bias": bias, "a": a, "b": b, "threshold": 0.5, "w": w.float().numpy()}, {
-        "positives": int(y.sum()), "negatives": int(len(y) - y.sum())}
+    threshold = acquire_threshold(1 / (1 + np.exp(-(a * score[y > 0] + b))),
+                                  1 / (1 + np.exp(-(a * (np.array(near_miss) @ w.numpy() + bias) + b))))
+    return {"bias": bias, "a": a, "b": b, "threshold": threshold, "w": w.float().numpy()}, {
+        "positives": int(y.sum()), "negatives": int(len(y) - y.sum()), "near_misses": len(near_miss), "threshold": threshold}
+
+
+def acquire_threshold(p_good, p_near_miss):
+    """The acquire threshold: where converged fits pass and wrong ones (NME 12-25 %, the fits that
+    land on the face but not on its features) do not, i.e. the largest share of the first minus the
+    share of the second (Youden's J) on the training fits; the lowest such, from 0.5 up. 0.5 alone
+    would accept a wrong first start in FaceTracker::acquire before the right one is tried."""
+    grid = np.round(np.arange(0.5, 0.995, 0.01), 2)
+    j = [(p_good >= t).mean() - (p_near_miss >= t).mean() for t in grid]
+    return float(grid[int(np.argmax(j))])
 
 
 def last_stage_features(pre_model, mean, img, init, patch):
@@ -297,11 +389,11 @@ def main():
     if args.evaluate:
         return evaluate_existing(args)
     if args.retrain_confidence:
-        return retrain_confidence(args, rng)
+        return retrain_confidence(args)
     torch.set_num_threads(max(1, torch.get_num_threads()))
     t0 = time.time()
 
-    grays, shapes, names = load_set("train", args.limit)
+    grays, shapes, names, rgbs = load_set("train", args.limit, colour=True)
     vgrays, vshapes, _ = load_set("val")
     print(f"loaded {len(grays)} train / {len(vgrays)} val faces in {time.time() - t0:.1f}s", flush=True)
     mean = mean_shape(shapes + [mirrored(g, s)[1] for g, s in zip(grays, shapes)])
@@ -345,7 +437,7 @@ def main():
 
     model = native.Model(serialise(mean, [gt_prior, det_prior], stages, NO_CONF))
     pre_model = native.Model(serialise(mean, [gt_prior, det_prior], stages[:-1], NO_CONF))
-    conf, conf_counts = train_confidence(model, pre_model, mean, grays, shapes, rng, PATCH_SIZES[-1])
+    conf, conf_counts = train_confidence(model, pre_model, mean, grays, shapes, args.seed, PATCH_SIZES[-1], rgbs, gt_prior)
     data = serialise(mean, [gt_prior, det_prior], stages, conf)
     Path(args.out).write_bytes(data)
     metrics = evaluate_all(native.Model(data), mean, vgrays, vshapes, gt_prior, det_prior)
@@ -356,15 +448,15 @@ def main():
     print(json.dumps(metrics, indent=2))
 
 
-def retrain_confidence(args, rng):
+def retrain_confidence(args):
     data = Path(args.out).read_bytes()
     mean, (gt_prior, det_prior), stages = parse_model(data)
     if serialise(mean, [gt_prior, det_prior], stages, NO_CONF)[:-4 - (4 * 4 + 4 * 68 * 128)] != data[:-4 - (4 * 4 + 4 * 68 * 128)]:
         raise SystemExit("parse_model/serialise round trip failed")
-    grays, shapes, _ = load_set("train", args.limit)
+    grays, shapes, _, rgbs = load_set("train", args.limit, colour=True)
     model = native.Model(serialise(mean, [gt_prior, det_prior], stages, NO_CONF))
     pre_model = native.Model(serialise(mean, [gt_prior, det_prior], stages[:-1], NO_CONF))
-    conf, counts = train_confidence(model, pre_model, mean, grays, shapes, rng, stages[-1]["patch"])
+    conf, counts = train_confidence(model, pre_model, mean, grays, shapes, args.seed, stages[-1]["patch"], rgbs, gt_prior)
     Path(args.out).write_bytes(serialise(mean, [gt_prior, det_prior], stages, conf))
     metrics = json.loads(Path(args.metrics).read_text()) if Path(args.metrics).exists() else {}
     metrics["confidence_training"] = counts

@@ -7,7 +7,9 @@ import { readdirSync, readFileSync } from 'node:fs';
 import { join } from 'node:path';
 import jpeg from 'jpeg-js';
 import { createFaceTracker } from '../web/src/faceTracker.js';
-import { SHARED, SKIP_SHARED, nme } from './helpers/fixtures.js';
+import { createAumotion } from '../web/src/pipeline.js';
+import { SHARED, SKIP_SHARED, nme, warpFrame } from './helpers/fixtures.js';
+import { darken, tightCrop } from './helpers/faceImages.js';
 
 function readPts(path) {
   const lines = readFileSync(path, 'utf8').split('\n');
@@ -46,4 +48,54 @@ test('300-W validation landmarks: NME floors from the landmark box and from our 
   assert.ok(box.mean <= 0.045, `NME from landmark box ${box.mean}`);
   assert.ok(box.fail <= 0.07, `failure rate ${box.fail}`);
   assert.ok(det.mean <= 0.045 && det.found >= 0.95, `detector path: NME ${det.mean}, found ${det.found}`);
+});
+
+/** `img` rolled by `deg` about its centre into a square canvas that holds all of it, and `gt` with it. */
+function rolled(img, gt, deg) {
+  const side = Math.ceil(Math.max(img.width, img.height) * 1.42), c = Math.cos((deg * Math.PI) / 180), s = Math.sin((deg * Math.PI) / 180);
+  const ci = [img.width / 2, img.height / 2], co = side / 2;
+  // warpFrame takes canvas -> photo: the inverse rotation about the two centres
+  const sim = { a: c, b: -s, tx: ci[0] - (c * co + s * co), ty: ci[1] - (-s * co + c * co) };
+  const pts = gt.map((v, i) => (i % 2
+    ? co + s * (gt[i - 1] - ci[0]) + c * (v - ci[1])
+    : co + c * (v - ci[0]) - s * (gt[i + 1] - ci[1])));
+  return [{ width: side, height: side, data: warpFrame(img, sim, side, side) }, pts];
+}
+
+test('300-W validation faces through the pipeline\'s path (face detector, then acquire): as photographed, cropped tight, dark, rolled', { skip: SKIP_SHARED }, async (t) => {
+  // What a dropped photo or a webcam's first frame gets: process() on an untracked frame runs the
+  // CNN face detector, then FaceTracker::acquire (its starts, two refits each, the confidence gate).
+  const dir = join(SHARED, 'landmarks', 'val');
+  const aumotion = await createAumotion({ au: false });
+  const errors = { photo: [], tight: [], dark: [], rolled: [] };
+  const fit = async (img, gt) => {
+    aumotion.reset();
+    const f = await aumotion.process(img.data, img.width, img.height, 0);
+    return f.face ? nme(f.landmarks, gt) : Infinity;
+  };
+  const names = readdirSync(dir).filter((f) => f.endsWith('.pts')).sort();
+  for (const [k, name] of names.entries()) {
+    const gt = readPts(join(dir, name));
+    const img = jpeg.decode(readFileSync(join(dir, name.replace('.pts', '.jpg'))), { useTArray: true, formatAsRGBA: true });
+    const tight = tightCrop(img, bbox(gt));
+    errors.photo.push(await fit(img, gt));
+    errors.tight.push(await fit(tight, gt.map((v, i) => v - (i % 2 ? tight.y : tight.x))));
+    errors.dark.push(await fit(darken(img, k + 1), gt));
+    errors.rolled.push(await fit(...rolled(img, gt, [30, -30, 45, -45][k % 4])));
+  }
+  await aumotion.dispose();
+  const summary = {};
+  for (const [view, e] of Object.entries(errors)) {
+    const found = e.filter(Number.isFinite);
+    summary[view] = { found: found.length / e.length, nme: found.reduce((s, v) => s + v, 0) / found.length };
+    t.diagnostic(`${view}: found ${found.length}/${e.length}, mean NME ${(100 * summary[view].nme).toFixed(2)}% ` +
+      `(a miss counted as 10 %: ${(100 * e.reduce((s, v) => s + (Number.isFinite(v) ? v : 0.1), 0) / e.length).toFixed(2)}%)`);
+  }
+  // Measured: photo 221/224 at 3.48 %, tight 221 at 3.53 %, dark 209 at 4.56 %, rolled 206 at 3.56 %; before
+  // the confidence head learned dim frames and detector proposals, acquire() always refitted and the
+  // roll sweep: 221 at 3.88 %, 220 at 3.63 %, 198 at 4.91 %, 202 at 4.24 %.
+  assert.ok(summary.photo.found >= 0.98 && summary.photo.nme <= 0.037, `photos: ${JSON.stringify(summary.photo)}`);
+  assert.ok(summary.tight.found >= 0.98 && summary.tight.nme <= 0.038, `tight crops: ${JSON.stringify(summary.tight)}`);
+  assert.ok(summary.dark.found >= 0.91 && summary.dark.nme <= 0.048, `dark copies: ${JSON.stringify(summary.dark)}`);
+  assert.ok(summary.rolled.found >= 0.9 && summary.rolled.nme <= 0.039, `rolled copies: ${JSON.stringify(summary.rolled)}`);
 });

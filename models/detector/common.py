@@ -65,3 +65,15 @@ def list_set(name, video_step=4):
             cap.release()
     else:
         raise ValueError(name)
+
+
+def tight_crop(rgb, pts):
+    """Landmark box + 5 % left/right/bottom, top at the brows (forehead cut)."""
+    x0, y0 = pts.min(0)
+    x1, y1 = pts.max(0)
+    w, h = x1 - x0, y1 - y0
+    a, b = int(round(x0 - 0.05 * w)), int(round(y0))
+    c, d = int(round(x1 + 0.05 * w)), int(round(y1 + 0.05 * h))
+    H, W = rgb.shape[:2]
+    a, b, c, d = max(0, a), max(0, b), min(W, c), min(H, d)
+    return rgb[b:d, a:c].copy(), pts - np.array([a, b], np.float32)

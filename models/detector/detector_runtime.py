@@ -162,21 +162,36 @@ def refine(sess, rgb, det, size=None):
 
 
 ACQUIRE_MIN_SCORE = 0.3   # weaker detections are not tried: the SDM gate alone let a wristwatch through
+ROLL_SWEEP = (0.6, -0.6)  # radians added to the best detection's roll for the last starts
+ROLL_SWEEP_MIN_SCORE = 0.5  # only a detection this sure gets them (each failing start costs three fits)
 
 
 def acquire_starts(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE):
     """SDM starts for FaceTracker.acquire, best first (web/src/faceDetector.js acquireStarts): each
     detection's upright box + roll; for the best one also its unrefined box + roll and its axis-aligned
-    box upright (on landmarks/val these rescue profile, dark and rolled faces whose refined start fails)."""
+    box upright (on landmarks/val these rescue profile, dark and rolled faces whose refined start fails),
+    and last, when it scores ROLL_SWEEP_MIN_SCORE, its box at its roll + each ROLL_SWEEP (its roll
+    estimate is 30-80 deg off on some faces rolled 45 deg)."""
+    return [start for start, _ in acquire_starts_owned(dets, max_starts, min_score)]
+
+
+def acquire_starts_owned(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE):
+    """acquire_starts() with the index (among the detections tried) of the detection each start is from."""
     out = []
-    for i, d in enumerate([d for d in dets if d["score"] >= min_score]):
-        out.append((d["upright"], d["roll"]))
+    tried = [d for d in dets if d["score"] >= min_score]
+    for i, d in enumerate(tried):
+        out.append(((d["upright"], d["roll"]), i))
         if i == 0:
             f = d.get("first", d)
             if d.get("refined"):
-                out.append((with_upright(dict(f, level=0))["upright"], f["roll"]))
-            out.append((list(f["box"]), 0.0))
-    return out[:max_starts]
+                out.append(((with_upright(dict(f, level=0))["upright"], f["roll"]), 0))
+            out.append(((list(f["box"]), 0.0), 0))
+    out = out[:max_starts]
+    if tried and tried[0]["score"] >= ROLL_SWEEP_MIN_SCORE:
+        for dr in ROLL_SWEEP:
+            roll = tried[0]["roll"] + dr
+            out.append(((with_upright(dict(tried[0], roll=roll))["upright"], roll), 0))
+    return out
 
 
 class OnnxDetector:

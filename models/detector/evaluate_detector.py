@@ -39,8 +39,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE.parent / "tools"))
-from common import CACHE, ROOT, SHARED, read_rgb  # noqa: E402
-from detector_runtime import ACQUIRE_MIN_SCORE, OnnxDetector, acquire_starts  # noqa: E402
+from common import CACHE, ROOT, SHARED, read_rgb, tight_crop  # noqa: E402
+from detector_runtime import OnnxDetector, acquire_starts_owned  # noqa: E402
 from mp68 import mp_to_68, pick_face  # noqa: E402
 
 MODEL = ROOT / "models" / "face_detector.onnx"
@@ -77,18 +77,6 @@ def degrade_dark(rgb, seed):
     x = np.clip(x, 0, 255).astype(np.uint8)
     ok, enc = cv2.imencode(".jpg", x[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 35])
     return cv2.imdecode(enc, cv2.IMREAD_COLOR)[..., ::-1].copy()
-
-
-def tight_crop(rgb, pts):
-    """Landmark box + 5 % left/right/bottom, top at the brows (forehead cut)."""
-    x0, y0 = pts.min(0)
-    x1, y1 = pts.max(0)
-    w, h = x1 - x0, y1 - y0
-    a, b = int(round(x0 - 0.05 * w)), int(round(y0))
-    c, d = int(round(x1 + 0.05 * w)), int(round(y1 + 0.05 * h))
-    H, W = rgb.shape[:2]
-    a, b, c, d = max(0, a), max(0, b), min(W, c), min(H, d)
-    return rgb[b:d, a:c].copy(), pts - np.array([a, b], np.float32)
 
 
 def yaw_proxy(p):
@@ -192,8 +180,8 @@ def build_sets(names):
 class SdmGate:
     def __init__(self):
         import native
-        from train_sdm import apply_sim, parse_model, place_in_box, similarity
-        self.similarity, self.apply_sim = similarity, apply_sim
+        from train_sdm import acquire_fit, parse_model, place_in_box, rolled_start
+        self.acquire_fit, self.rolled_start = acquire_fit, rolled_start
         data = (ROOT / "models" / "sdm68.bin").read_bytes()
         self.mean, self.priors, _ = parse_model(data)
         off = len(data) - 4 - 68 * 128 * 4 - 16
@@ -204,10 +192,7 @@ class SdmGate:
 
     def init(self, box, prior, roll=0.0, upright=None):
         if upright is not None:   # the upright 68-point box, rolled about its centre
-            cx, cy = upright[0] + upright[2] / 2, upright[1] + upright[3] / 2
-            up = self.place(self.mean, np.array(upright, np.float32), self.priors[prior])
-            R = np.array([[math.cos(roll), -math.sin(roll)], [math.sin(roll), math.cos(roll)]], np.float32)
-            return ((up - [cx, cy]) @ R.T + [cx, cy]).astype(np.float32)
+            return self.rolled_start(self.mean, np.array(upright, np.float32), roll, self.priors[prior])
         if abs(roll) < math.radians(10):
             return self.place(self.mean, np.array(box, np.float32), self.priors[prior])
         # the upright landmark box of a face whose rolled box is `box` (mean-shape aspect)
@@ -216,19 +201,12 @@ class SdmGate:
         hh = 0.5 * (box[2] / (mw * c + s) + box[3] / (mw * s + c))
         ww = mw * hh
         cx, cy = box[0] + box[2] / 2, box[1] + box[3] / 2
-        up = self.place(self.mean, np.array([cx - ww / 2, cy - hh / 2, ww, hh], np.float32), self.priors[prior])
-        R = np.array([[math.cos(roll), -math.sin(roll)], [math.sin(roll), math.cos(roll)]], np.float32)
-        return ((up - [cx, cy]) @ R.T + [cx, cy]).astype(np.float32)
+        return self.rolled_start(self.mean, np.array([cx - ww / 2, cy - hh / 2, ww, hh], np.float32), roll, self.priors[prior])
 
     def fit(self, gray, box, prior=0, roll=0.0, upright=None, refits=0):
-        """SDM fit from a box; `refits` more fits from the fitted shape while it is below the threshold
-        (FaceTracker::acquire does 2: what the pipeline runs for our detections)."""
-        shape, conf = self.model.fit(gray, self.init(box, prior, roll, upright))
-        for _ in range(refits):
-            if conf >= self.threshold:
-                break
-            a, b, tx, ty = self.similarity(self.mean, shape)
-            shape, conf = self.model.fit(gray, self.apply_sim(np.array([a, b, tx, ty], np.float32), self.mean).astype(np.float32))
+        """SDM fit from a box, then `refits` more fits, each from the last fit's similarity
+        (FaceTracker::acquire always does 2: what the pipeline runs for our detections)."""
+        shape, conf, _ = self.acquire_fit(self.model, self.mean, gray, self.init(box, prior, roll, upright), refits)
         return shape, conf
 
 
@@ -296,11 +274,9 @@ def main():
             ours = det(rgb)
             ms_ours.append((time.perf_counter() - t) * 1000) if (W, H) == (640, 480) else None
             methods = {"ours": [(o["box"], o["roll"], o["upright"]) for o in ours]}
-            starts = acquire_starts(ours)
-            # which detection each start belongs to (the best detection has up to 3 starts)
-            owner = []
-            for i, o in enumerate([o for o in ours if o["score"] >= ACQUIRE_MIN_SCORE]):
-                owner += [i] * (1 if i else (3 if o.get("refined") else 2))
+            # the starts and which detection each belongs to (the best detection has up to 5)
+            owned = acquire_starts_owned(ours)
+            starts, owner = [s for s, _ in owned], [i for _, i in owned]
             if mp is not None:
                 faces = d["mp"] if d.get("mp") is not None else mp(rgb)
                 methods["mediapipe"] = [(box68(mp_to_68(f)), 0.0, None) for f in faces]

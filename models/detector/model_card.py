@@ -68,16 +68,18 @@ def main():
           f"Acquisition (`acquireStarts()`, `FaceTracker.acquire()`): detections scoring at least {R.ACQUIRE_MIN_SCORE} "
           "(lower ones let a wristwatch through the SDM gate on a face-free photo), best first; the best one is tried "
           "three ways (refined start, unrefined start, its axis-aligned box upright: on landmarks/val this rescues "
-          "profile, dark and rolled faces whose first start fails), each fit below the acquire threshold refitted up to "
-          "twice from its own result.", ""]
+          "profile, dark and rolled faces whose first start fails) and, when it scores at least "
+          f"{R.ROLL_SWEEP_MIN_SCORE}, last at its roll {' and '.join(f'{d:+.1f}' for d in R.ROLL_SWEEP)} rad (its roll "
+          "estimate is 30-80° off on some faces rolled 45°); every start is fitted three times, each fit from the last "
+          "one's similarity, and the first whose last fit passes the SDM's acquire threshold is kept "
+          "(models/MODEL_CARD_sdm68.md).", ""]
     L += ["### Box prior (re-measured for this detector)",
           f"The refined upright box against the hand-labelled 68-point box on landmarks/train (every 7th image, half of them "
           f"rolled ±30/45°), `python3 models/detector/calibrate_refine.py`: median centre offset "
           f"({R.CAL[0]:+.4f}, {R.CAL[1]:+.4f}) box sides (face frame), size factors {R.CAL[2]:.4f} × {R.CAL[3]:.4f}; "
           "these are applied in the runtime (`CAL`), so the box it returns is the 68-point box and the SDM uses its "
           "landmark-box prior (`gtBoxPrior`), no detector-specific prior. `FaceTracker::acquire` fits from the box "
-          "rolled by `roll`, and when the fit is under the acquire threshold fits up to twice more from the last fit's "
-          "similarity (as a tracked frame starts).", ""]
+          "rolled by `roll`, then twice more from the last fit's similarity (as a tracked frame starts).", ""]
     L += ["## Data and terms",
           "Teacher labels: MediaPipe Face Landmarker (`../shared/data/teacher/face_landmarker.task`, Apache-2.0), its "
           "478-point mesh mapped to the iBUG 68 points by a fitted per-point map (`models/detector/mp68.py`, "
@@ -155,9 +157,13 @@ def main():
     L += ["## Limitations and what is left",
           "- **Recall after the SDM gate is below MediaPipe's** on most landmarks/val variants (table above): the "
           "detector itself finds 99–100 % of the faces (raw recall), but the SDM fit from its box fails the acquire "
-          "threshold on some — most on rolled (±30/45°), dark and profile faces, where the SDM (trained on upright "
-          "starts) is the weak part. MediaPipe's own landmarker does not have that gate. Next: train the SDM's first "
-          "stage on starts drawn from this detector's boxes and rolls, or a landmark-refinement CNN.",
+          "threshold on some — most on rolled (±30/45°), profile and dark faces, where the SDM (trained on upright "
+          "starts) is the weak part. MediaPipe's own landmarker does not have that gate. The SDM's confidence head "
+          "now learns dim frames and this detector's own proposals, acquisition refits every start twice and sweeps "
+          "the roll (models/MODEL_CARD_sdm68.md): gated recall on the rolled copies rose from 0.879 to 0.929, on "
+          "the dark ones from 0.924 to 0.960, on the tight dark ones from 0.946 to 0.973. Next: train the SDM's "
+          "stages on starts drawn from this detector's boxes and rolls (rolled and profile faces), or a "
+          "landmark-refinement CNN.",
           "- The Haar cascade still scores higher after the gate on plain landmarks/val crops (by ≤ 1 point) and on "
           "profile faces (97.5 vs 92.5 %, 40 faces), but misses tight, rolled, small and most ≤192 px crops and costs "
           "35–65 ms a frame here (table above); the pipeline no longer runs it for RGBA frames. It stays for gray "

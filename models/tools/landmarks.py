@@ -35,22 +35,25 @@ def read_pts(path):
     return np.array(pts, np.float32) - 1.0  # iBUG files are 1-indexed
 
 
-def load_set(name, limit=None):
-    """Returns (grays, shapes, names) of landmarks/<name>; grays are uint8 HxW."""
+def load_set(name, limit=None, colour=False):
+    """Returns (grays, shapes, names) of landmarks/<name>; grays are uint8 HxW. With `colour`, also
+    the RGB images (uint8 HxWx3) as a fourth list."""
     folder = SHARED / "landmarks" / name
     if not folder.is_dir():
         raise SystemExit(f"{folder} not found: the training data lives in ../shared/data")
     files = sorted(folder.glob("*.pts"))[:limit]
-    grays, shapes, names = [], [], []
+    grays, shapes, names, rgbs = [], [], [], []
     for f in files:
         img = f.with_suffix(".jpg")
         if not img.exists():
             img = f.with_suffix(".png")
         rgb = np.asarray(Image.open(img).convert("RGB"))
         grays.append(np.ascontiguousarray(rgb_to_gray(rgb)))
+        if colour:
+            rgbs.append(rgb)
         shapes.append(read_pts(f))
         names.append(f.stem)
-    return grays, shapes, names
+    return (grays, shapes, names, rgbs) if colour else (grays, shapes, names)
 
 
 def mirrored(gray, shape):

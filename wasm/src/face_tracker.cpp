@@ -110,9 +110,11 @@ const FrameResult& FaceTracker::acquire(const GrayView& frame, const Box* boxes,
   for (int i = 0; i < count; ++i) {
     Shape68 shape = initialFromRolledBox(boxes[i], rolls ? rolls[i] : 0.0f);
     float conf = fitter_.fit(pyramid_, shape);
-    // Below the threshold: up to two more fits, each started from the last fit's similarity (as a
-    // tracked frame is): a start box that is a little off converges in the second or third pass.
-    for (int k = 0; k < 2 && conf < acquireThreshold(); ++k) {
+    // Two more fits, each started from the last fit's similarity (as a tracked frame is): a start
+    // box that is a little off converges in the second or third pass. Always both, not only below
+    // the threshold: a first fit can pass it while still off (mostly on dim, noisy frames), and on
+    // a photo there is no next frame to correct it (landmarks/val: mean NME 3.9 % -> 3.5 %).
+    for (int k = 0; k < kAcquireRefits; ++k) {
       shape = fitter_.initialFromShape(shape);
       conf = fitter_.fit(pyramid_, shape);
     }

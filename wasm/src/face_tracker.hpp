@@ -54,6 +54,7 @@ class FaceTracker {
   const FrameResult& result() const { return result_; }
 
  private:
+  static constexpr int kAcquireRefits = 2;  // fits after the first, per start, in acquire()
   float acquireThreshold() const;
   float keepThreshold() const;
   bool plausible(const Shape68& shape, const GrayView& frame) const;

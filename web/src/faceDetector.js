@@ -49,12 +49,19 @@ function iou(a, b) {
 /** Detections under this score are not tried by acquireStarts(): the SDM gate alone let a wristwatch through. */
 export const ACQUIRE_MIN_SCORE = 0.3;
 
+/** Rolls (radians) added to the best detection's own for the last starts: its roll estimate is off by 30-80 deg on some faces rolled 45 deg. */
+export const ROLL_SWEEP = [0.6, -0.6];
+/** Only a detection this sure gets the roll sweep (each failing start costs three fits). */
+export const ROLL_SWEEP_MIN_SCORE = 0.5;
+
 /**
  * SDM starts for FaceTracker.acquire(), best first (detections scoring at least ACQUIRE_MIN_SCORE): each detection's upright box and roll; for the best
  * detection also its unrefined box + roll and its axis-aligned box upright (on landmarks/val these
- * rescue profile, dark and rolled faces whose refined start fails the SDM gate). The Python twin is
+ * rescue profile, dark and rolled faces whose refined start fails the SDM gate), and last, when it
+ * scores ROLL_SWEEP_MIN_SCORE, its box at its roll + each ROLL_SWEEP (on the rolled copies of
+ * landmarks/val: 27 of 224 faces missed without, 14 with). The Python twin is
  * models/detector/detector_runtime.py acquire_starts().
- * @param {{ upright: number[], roll: number, box: number[], refined?: boolean, first?: { box: number[], roll: number } }[]} detections
+ * @param {{ upright: number[], roll: number, box: number[], score: number, refined?: boolean, first?: { box: number[], roll: number } }[]} detections
  * @returns {{ upright: number[], roll: number }[]}
  */
 export function acquireStarts(detections, maxStarts = 6, minScore = ACQUIRE_MIN_SCORE) {
@@ -69,7 +76,11 @@ export function acquireStarts(detections, maxStarts = 6, minScore = ACQUIRE_MIN_
       out.push({ upright: f.box, roll: 0 });
     }
   }
-  return out.slice(0, maxStarts);
+  const starts = out.slice(0, maxStarts);
+  if (ds.length && ds[0].score >= ROLL_SWEEP_MIN_SCORE) {
+    for (const dr of ROLL_SWEEP) starts.push({ upright: uprightOf(ds[0].box, ds[0].roll + dr), roll: ds[0].roll + dr });
+  }
+  return starts;
 }
 
 export class FaceDetector {
