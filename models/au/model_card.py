@@ -352,7 +352,7 @@ and in headless Chromium with 1 and 2 threads, for int8 and float32.
 ## Retrain
 ```sh
 bash wasm/build-native.sh                  # the native core: crops are made by the runtime's code
-python3 models/au/build_dataset.py         # teacher labels + our crops -> .cache/au (~7 min, 2 cores)
+python3 models/au/build_dataset.py         # teacher labels + our crops -> .cache/au (~7 min, 2 cores; tracks with the pinned SDM, below)
 python3 models/au/splits.py                # identity-disjoint split
 bash models/au/synth/build.sh              # synthetic faces with exact labels -> .cache/au/synth (~45 min)
 python3 models/au/train_au.py              # -> models/au24.onnx, metrics, test vectors ({m['epochs']} epochs)
@@ -363,6 +363,11 @@ python3 models/au/export_val_labels.py && node models/au/eval_stability.js   # 1
 Needs `../shared/data` (faces, landmarks, videos, teacher), PyPI `mediapipe`, `torch`, `onnx`, `onnxruntime`,
 and for the synthetic faces Chromium (`apt-get install chromium`) and `node_modules`.
 Training took {m['train_seconds']} s on 2 CPU cores.
+The data set builders (build_dataset.py, synth/build_synth_dataset.py) track with the SDM model of commit
+`93d247e` (`models/au/tracker.py` DATASET_SDM_REVISION, taken from git history): the shipped set was built with
+it. Its landmarks are today's; today's confidence head (issue 13) keeps a few dozen other photos and renders
+(`--sdm models/sdm68.bin`), and a retrain on that set measured teacher loss 0.149 against 0.139 (training
+variance), so it was not shipped.
 """
     Path(args.out).write_text(card)
     print(f"wrote {args.out}")

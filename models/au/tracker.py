@@ -11,6 +11,7 @@ defined once in wasm/src/abi.hpp), read once at import by abi().
 """
 import ctypes
 import json
+import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -97,6 +98,30 @@ RES_CONF = _field("confidence")
 RES_LM = _field("landmarks")
 RES_YPR = _field("yawPitchRoll")
 RES_POSE_OK = _field("poseOk")
+
+
+# The SDM model the shipped AU data set (and so models/au24.onnx) was built with, by git revision.
+# Its landmark stages are today's; its confidence head, which decides which photos, frames and
+# renders count as found, is the one before issue 13 taught it dim frames (models/MODEL_CARD_sdm68.md).
+# The AU builders default to it, so their defaults rebuild the shipped set; `--sdm models/sdm68.bin`
+# builds with today's tracker (a few dozen rows differ: a retrain on it measured teacher loss 0.149
+# against 0.139, i.e. training variance, so that model was not shipped). Move the pin with a retrain.
+DATASET_SDM_REVISION = "93d247e"
+
+
+def dataset_sdm():
+    """Path of the pinned SDM model (DATASET_SDM_REVISION), taken from git history into .cache/au/ once."""
+    out = ROOT / ".cache" / "au" / f"sdm68-{DATASET_SDM_REVISION}.bin"
+    if not out.exists():
+        got = subprocess.run(["git", "-C", str(ROOT), "show", f"{DATASET_SDM_REVISION}:models/sdm68.bin"],
+                             capture_output=True)
+        if got.returncode != 0 or not got.stdout:
+            raise SystemExit(f"the AU data set is built with models/sdm68.bin of commit {DATASET_SDM_REVISION}, "
+                             f"which this checkout's git history lacks ({got.stderr.decode().strip()}); "
+                             "clone with history, or pass --sdm models/sdm68.bin to build with today's tracker")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_bytes(got.stdout)
+    return out
 
 
 @dataclass
