@@ -85,9 +85,11 @@ test('the page: live camera drives the avatar; a dropped video downloads a valid
     const before = await page.evaluate(() => window.__frames.length);
     await page.click('#record');
     await page.waitForFunction((n) => window.__frames.length >= n + 40, before, { timeout: 120_000 });
-    await page.click('#record');
+    // The frame events up to the Stop click (not up to when the take's text appears: on a loaded
+    // machine more frames arrive in between, and they are not in the take).
+    const atStop = await page.evaluate(() => { document.getElementById('record').click(); return window.__frames.length; });
     await page.waitForFunction(() => /^Take: \d+ camera frames/.test(document.getElementById('result-text').textContent), null, { timeout: 60_000 });
-    const during = (await page.evaluate(() => window.__frames)).slice(before).filter((f) => f.source === 'camera');
+    const during = (await page.evaluate(() => window.__frames)).slice(before, atStop).filter((f) => f.source === 'camera');
     const take = JSON.parse((await download('#dl-json')).toString());
     const takeFrames = take.frames.length;
     // The take holds the frames shown while recording (a frame in flight at Record or Stop may fall either side).
