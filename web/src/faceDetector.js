@@ -59,7 +59,7 @@ export const ROLL_SWEEP_MIN_SCORE = 0.5;
  * detection also its unrefined box + roll and its axis-aligned box upright (on landmarks/val these
  * rescue profile, dark and rolled faces whose refined start fails the SDM gate), and last, when it
  * scores ROLL_SWEEP_MIN_SCORE, its box at its roll + each ROLL_SWEEP (on the rolled copies of
- * landmarks/val: 27 of 224 faces missed without, 14 with). The Python twin is
+ * landmarks/val through the pipeline: 27 of 224 faces missed without, 15 with). The Python twin is
  * models/detector/detector_runtime.py acquire_starts().
  * @param {{ upright: number[], roll: number, box: number[], score: number, refined?: boolean, first?: { box: number[], roll: number } }[]} detections
  * @returns {{ upright: number[], roll: number }[]}
