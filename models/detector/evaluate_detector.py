@@ -191,17 +191,11 @@ class SdmGate:
         self.native = native
 
     def init(self, box, prior, roll=0.0, upright=None):
-        if upright is not None:   # the upright 68-point box, rolled about its centre
+        """Our detections give their upright 68-point box and roll (FaceTracker::initialFromRolledBox);
+        Haar's box is upright."""
+        if upright is not None:
             return self.rolled_start(self.mean, np.array(upright, np.float32), roll, self.priors[prior])
-        if abs(roll) < math.radians(10):
-            return self.place(self.mean, np.array(box, np.float32), self.priors[prior])
-        # the upright landmark box of a face whose rolled box is `box` (mean-shape aspect)
-        c, s = abs(math.cos(roll)), abs(math.sin(roll))
-        mw = np.ptp(self.mean[:, 0]) / np.ptp(self.mean[:, 1])
-        hh = 0.5 * (box[2] / (mw * c + s) + box[3] / (mw * s + c))
-        ww = mw * hh
-        cx, cy = box[0] + box[2] / 2, box[1] + box[3] / 2
-        return self.rolled_start(self.mean, np.array([cx - ww / 2, cy - hh / 2, ww, hh], np.float32), roll, self.priors[prior])
+        return self.place(self.mean, np.array(box, np.float32), self.priors[prior])
 
     def fit(self, gray, box, prior=0, roll=0.0, upright=None, refits=0):
         """SDM fit from a box, then `refits` more fits, each from the last fit's similarity
