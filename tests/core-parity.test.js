@@ -91,6 +91,39 @@ print(json.dumps({"confidence": r.confidence, "landmarks": r.landmarks.ravel().t
   }
 });
 
+// The AU model is trained on crops made natively (models/tools/native.py crop_face) and run on
+// crops made in WASM (tracker.crop): the two must be the same bytes, SIMD path or not.
+test('the face crop is byte-identical in WASM (tracker.crop) and natively (training)', { skip: skipPython }, async () => {
+  const img = samplePhoto(6);
+  const wasm = await createFaceTracker({ options: { detectorMaxInputSide: 960 } });
+  const f = wasm.process(img.data, img.width, img.height);
+  assert.ok(f.face);
+  const dir = mkdtempSync(join(tmpdir(), 'aumotion-cropparity-'));
+  try {
+    const raw = join(dir, 'frame.rgba'), lm = join(dir, 'landmarks.f32');
+    writeFileSync(raw, img.data);
+    writeFileSync(lm, Buffer.from(Float32Array.from(f.landmarks).buffer));
+    for (const size of [96, 128]) {
+      const web = Buffer.from(wasm.crop(size));
+      const py = python(`import numpy as np
+sys.path.insert(0, 'models/tools')
+import native
+w, h, size = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[4])
+rgba = np.fromfile(sys.argv[3], np.uint8).reshape(h, w, 4)
+crop = native.crop_face(rgba, np.fromfile(sys.argv[5], np.float32).reshape(68, 2), size)
+print(json.dumps({"hex": crop.tobytes().hex()}))`, [String(img.width), String(img.height), raw, String(size), lm]);
+      const nat = Buffer.from(py.hex, 'hex');
+      assert.equal(nat.length, size * size * 3);
+      let differ = 0;
+      for (let i = 0; i < nat.length; i++) differ += nat[i] !== web[i];
+      assert.equal(differ, 0, `${size} px crop: ${differ} of ${nat.length} bytes differ between WASM and native`);
+    }
+  } finally {
+    rmSync(dir, { recursive: true, force: true });
+    wasm.dispose();
+  }
+});
+
 test('native and WASM builds give the same landmarks', { skip }, async () => {
   const img = samplePhoto(6);
   const tracker = await createFaceTracker({ options: { detectorMaxInputSide: 960 } });
@@ -125,9 +158,73 @@ test('native and WASM builds give the same landmarks', { skip }, async () => {
   }
 });
 
-// The core's HOG and regression loops are written so that the compiler vectorises them without
-// reordering any float operation (wasm/src/hog.cpp): the vectorised builds (native SSE, WASM
-// SIMD) must then track exactly as a build with no vectorisation at all.
+// While tracking, an RGBA frame is converted to grey only around the last face (wasm/src/capi.cpp,
+// FaceTracker::trackInRegion), and the whole frame only when the fit needs more: the landmarks must
+// be exactly those of tracking the same frames given as whole grey frames, also when the face jumps
+// (the fit leaves the region and falls back), leaves the frame partly, or is lost and found again.
+test('tracking converts only the face region to grey and gives exactly the whole-frame landmarks', async () => {
+  const img = samplePhoto(6);
+  const probe = await createFaceTracker({ options: { detectorMaxInputSide: 960 } });
+  const f0 = probe.process(img.data, img.width, img.height);
+  assert.ok(f0.face);
+  probe.dispose();
+  const W = 640, H = 480, s = f0.box[2] / 170;
+  const cx = f0.box[0] + f0.box[2] / 2, cy = f0.box[1] + f0.box[3] / 2;
+  // The face's centre in the frame per frame: still, drifting right until partly outside, a jump of
+  // 0.3 frame widths, a blank frame (lost), back in the middle.
+  const centres = [];
+  for (let i = 0; i < 8; i++) centres.push([W / 2 + 3 * i, H / 2]);
+  for (let i = 0; i < 10; i++) centres.push([W / 2 + 24 + 22 * i, H / 2 + 4 * i]);
+  centres.push([W / 2 - 100, H / 2], [W / 2 + 92, H / 2], null, [W / 2, H / 2], [W / 2 + 2, H / 2 - 3]);
+  for (const d of [30, 45, 60, 75, 90]) centres.push([W / 2 + d, H / 2 - d / 2], [W / 2, H / 2]);
+  const rgba = centres.map((c) => (c ? warpFrame(img, { a: s, b: 0, tx: cx - s * c[0], ty: cy - s * c[1] }, W, H) : new Uint8Array(W * H * 4).fill(128)));
+  // The core's grey conversion (wasm/src/image.cpp): BT.601 in 14-bit fixed point.
+  const gray = rgba.map((f) => {
+    const g = new Uint8Array(W * H);
+    for (let i = 0; i < W * H; i++) g[i] = (f[4 * i] * 4899 + f[4 * i + 1] * 9617 + f[4 * i + 2] * 1868 + 8192) >> 14;
+    return g;
+  });
+  const a = await createFaceTracker(), b = await createFaceTracker();
+  let tracked = 0;
+  try {
+    // Margin 0.3 and 0: most fits leave the region and fall back to the whole frame (the default 0.8
+    // keeps them inside on these frames).
+    for (const [step, margin, label] of [['process', 0.8, 'process'], ['track', 0.8, 'track (then acquire)'], ['process', 0.3, 'process, margin 0.3'], ['track', 0, 'track, margin 0']]) {
+      a.setOptions({ trackingRegionMargin: margin });
+      b.setOptions({ trackingRegionMargin: margin });
+      a.reset();
+      b.reset();
+      let last = null;
+      rgba.forEach((f, i) => {
+        let ra = a[step](f, W, H, i), rb = b[step](gray[i], W, H, i);
+        if (step === 'track' && !ra.face && !rb.face && centres[i]) {
+          // track() never detects: both start from the same box, as the pipeline's detector would
+          // start them (the face's box from process() on the first frame, or the last one seen).
+          const box = last ?? [centres[i][0] - 85, centres[i][1] - 85, 170, 170];
+          ra = a.acquire(null, W, H, [{ box }], i);
+          rb = b.acquire(null, W, H, [{ box }], i);
+        }
+        if (ra.face) last = Array.from(ra.box);
+        assert.equal(ra.face, rb.face, `${label}, frame ${i}: face`);
+        if (ra.mode === 'tracked') tracked++;
+        const la = Array.from(ra.landmarks), lb = Array.from(rb.landmarks);
+        assert.deepEqual(la, lb, `${label}, frame ${i}: landmarks (RGBA, region) vs (grey, whole frame)`);
+        assert.equal(ra.confidence, rb.confidence, `${label}, frame ${i}: confidence`);
+      });
+    }
+    assert.ok(tracked >= 60, `only ${tracked} tracked frames`);
+    assert.throws(() => a.setOptions({ trackingRegionMargin: -1 }), (e) => e instanceof AumotionError && e.code === 'BAD_OPTION' && /trackingRegionMargin must be 0 to 100/.test(e.message));
+  } finally {
+    a.dispose();
+    b.dispose();
+  }
+});
+
+// The core's vector code never reorders a float operation: the compiler-vectorised loops (grey
+// conversion, pyramid, HOG gradients), the hand-written WASM SIMD patch sampler (wasm/src/hog.cpp)
+// and the integer SDM regression (wasm/src/int_regression.cpp: WASM SIMD, SSE2 or scalar, exact
+// sums). The vectorised builds (native SSE, WASM SIMD) must then track exactly as the scalar build
+// (-DAUMOTION_SCALAR, no auto-vectorisation).
 test('SIMD and scalar builds track a shared clip the same (within 1e-3 px)', { skip: skip || (existsSync(NATIVE_SCALAR) ? false : 'needs build/native/native_track_scalar (bash wasm/build-native.sh)') || SKIP_SHARED || SKIP_FFMPEG }, async () => {
   const W = 640, H = 480, FRAMES = 60;
   const dir = mkdtempSync(join(tmpdir(), 'aumotion-simd-'));

@@ -109,7 +109,7 @@ test('the core reports its ABI, and it is the layout the core writes and the tra
   assert.equal(abi.resultSize, core._au_result_size());
   assert.equal(abi.maxFrameSide, MAX_FRAME_SIDE);
   assert.deepEqual(abi.modes, ['none', 'detected', 'tracked']);
-  assert.deepEqual(Object.keys(abi.options), ['acquireThreshold', 'keepThreshold', 'minEyeDistance', 'detectorMaxInputSide', 'detectorMinNeighbors', 'detectorScaleFactor']);
+  assert.deepEqual(Object.keys(abi.options), ['acquireThreshold', 'keepThreshold', 'minEyeDistance', 'detectorMaxInputSide', 'detectorMinNeighbors', 'detectorScaleFactor', 'trackingRegionMargin']);
   for (const [layout, size] of [[abi.result, abi.resultSize], [abi.pose, abi.poseSize]]) {
     let next = 0;
     for (const [name, { offset, length }] of Object.entries(layout)) {

@@ -13,7 +13,8 @@ srcs=(wasm/src/*.cpp)
 "$CXX" "${FLAGS[@]}" -fPIC -shared "${srcs[@]}" -o "$out/libaumotion.so"
 if [ -f wasm/tools/native_track.cpp ]; then
   "$CXX" "${FLAGS[@]}" "${srcs[@]}" wasm/tools/native_track.cpp -o "$out/native_track"
-  # The same without any vectorisation: the parity test's scalar reference (tests/core-parity.test.js).
-  "$CXX" "${FLAGS[@]}" -fno-tree-vectorize -fno-tree-slp-vectorize "${srcs[@]}" wasm/tools/native_track.cpp -o "$out/native_track_scalar"
+  # The same without any vectorisation, hand-written (AUMOTION_SCALAR: the SIMD paths of hog.cpp and
+  # int_regression.cpp off) or by the compiler: the parity test's scalar reference (tests/core-parity.test.js).
+  "$CXX" "${FLAGS[@]}" -DAUMOTION_SCALAR -fno-tree-vectorize -fno-tree-slp-vectorize "${srcs[@]}" wasm/tools/native_track.cpp -o "$out/native_track_scalar"
 fi
 echo "built $out"

@@ -109,8 +109,9 @@ def clip_group(clip):
 _W = {}
 
 
-def _init_worker(sdm):
+def _init_worker(sdm, core):
     os.environ.setdefault("GLOG_minloglevel", "2")
+    os.environ["AUMOTION_NATIVE_LIB"] = core  # before tracker imports native, which loads it
     from tracker import Tracker
     from teacher import Teacher
     _W["tracker"] = Tracker(sdm=sdm)
@@ -303,12 +304,12 @@ def main():
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--chunk", type=int, default=200, help="photos per task")
     ap.add_argument("--out", default=str(OUT))
-    ap.add_argument("--sdm", default=None, help="SDM model file (default: the one the shipped set was built with, "
-                    "tracker.DATASET_SDM_REVISION)")
+    ap.add_argument("--sdm", default=None, help="SDM model file, tracked with today's core (default: the model and "
+                    "core the shipped set was built with, tracker.DATASET_SDM_REVISION)")
     args = ap.parse_args()
     from aus import AU_NAMES, BLENDSHAPE_NAMES, blendshapes_to_aus
-    from tracker import dataset_sdm
-    sdm = str(args.sdm or dataset_sdm())
+    from tracker import dataset_tracker
+    sdm, core = dataset_tracker(args.sdm)
 
     if not DATA.is_dir():
         raise SystemExit(f"{DATA} not found: the data lives in ../shared/data")
@@ -323,7 +324,7 @@ def main():
     results = [None] * len(tasks)
     ctx = mp.get_context("spawn")  # MediaPipe starts threads: no fork after it is loaded
     done = 0
-    with ctx.Pool(args.workers, initializer=_init_worker, initargs=(sdm,)) as pool:
+    with ctx.Pool(args.workers, initializer=_init_worker, initargs=(sdm, core)) as pool:
         for idx, res in pool.imap_unordered(_indexed, list(enumerate(tasks))):
             results[idx] = res
             done += 1

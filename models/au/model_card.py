@@ -363,11 +363,13 @@ python3 models/au/export_val_labels.py && node models/au/eval_stability.js   # 1
 Needs `../shared/data` (faces, landmarks, videos, teacher), PyPI `mediapipe`, `torch`, `onnx`, `onnxruntime`,
 and for the synthetic faces Chromium (`apt-get install chromium`) and `node_modules`.
 Training took {m['train_seconds']} s on 2 CPU cores.
-The data set builders (build_dataset.py, synth/build_synth_dataset.py) track with the SDM model of commit
-`93d247e` (`models/au/tracker.py` DATASET_SDM_REVISION, taken from git history): the shipped set was built with
-it. Its landmarks are today's; today's confidence head (issue 13) keeps a few dozen other photos and renders
-(`--sdm models/sdm68.bin`), and a retrain on that set measured teacher loss 0.149 against 0.139 (training
-variance), so it was not shipped.
+The data set builders (build_dataset.py, synth/build_synth_dataset.py) track with the tracker of commit
+`93d247e` (`models/au/tracker.py` DATASET_SDM_REVISION): its SDM model and its C++ core, taken from git history
+and built into `.cache/au/` (needs g++): the shipped set was built with them, and the defaults rebuild it byte
+for byte. Its landmarks are today's within 0.03 px (today's core sums the SDM regression in integers); today's
+confidence head (issue 13) keeps a few dozen other photos and renders (`--sdm models/sdm68.bin`, with today's
+core), and a retrain on that set measured teacher loss 0.149 against 0.139 (training variance), so it was not
+shipped.
 """
     Path(args.out).write_text(card)
     print(f"wrote {args.out}")

@@ -100,28 +100,67 @@ RES_YPR = _field("yawPitchRoll")
 RES_POSE_OK = _field("poseOk")
 
 
-# The SDM model the shipped AU data set (and so models/au24.onnx) was built with, by git revision.
-# Its landmark stages are today's; its confidence head, which decides which photos, frames and
-# renders count as found, is the one before issue 13 taught it dim frames (models/MODEL_CARD_sdm68.md).
-# The AU builders default to it, so their defaults rebuild the shipped set; `--sdm models/sdm68.bin`
-# builds with today's tracker (a few dozen rows differ: a retrain on it measured teacher loss 0.149
-# against 0.139, i.e. training variance, so that model was not shipped). Move the pin with a retrain.
+# The tracker the shipped AU data set (and so models/au24.onnx) was built with, by git revision: its
+# SDM model file and its C++ core. Its landmark stages are today's; its confidence head, which decides
+# which photos, frames and renders count as found, is the one before issue 13 taught it dim frames
+# (models/MODEL_CARD_sdm68.md); its core sums the SDM regression in float, where today's sums it in
+# integers (landmarks within 0.03 px, so crops differ by 1 grey level in 0.25 % of their bytes). The AU
+# builders default to it, so their defaults rebuild the shipped set byte for byte; `--sdm models/sdm68.bin`
+# builds with today's tracker (model and core; a few dozen rows differ: a retrain on it measured teacher
+# loss 0.149 against 0.139, i.e. training variance, so that model was not shipped). Move the pin with a
+# retrain.
 DATASET_SDM_REVISION = "93d247e"
+
+
+def _from_history(path):
+    got = subprocess.run(["git", "-C", str(ROOT), "show", f"{DATASET_SDM_REVISION}:{path}"], capture_output=True)
+    if got.returncode != 0 or not got.stdout:
+        raise SystemExit(f"the AU data set is built with the tracker of commit {DATASET_SDM_REVISION}, whose {path} "
+                         f"this checkout's git history lacks ({got.stderr.decode().strip()}); "
+                         "clone with history, or pass --sdm models/sdm68.bin to build with today's tracker")
+    return got.stdout
 
 
 def dataset_sdm():
     """Path of the pinned SDM model (DATASET_SDM_REVISION), taken from git history into .cache/au/ once."""
     out = ROOT / ".cache" / "au" / f"sdm68-{DATASET_SDM_REVISION}.bin"
     if not out.exists():
-        got = subprocess.run(["git", "-C", str(ROOT), "show", f"{DATASET_SDM_REVISION}:models/sdm68.bin"],
-                             capture_output=True)
-        if got.returncode != 0 or not got.stdout:
-            raise SystemExit(f"the AU data set is built with models/sdm68.bin of commit {DATASET_SDM_REVISION}, "
-                             f"which this checkout's git history lacks ({got.stderr.decode().strip()}); "
-                             "clone with history, or pass --sdm models/sdm68.bin to build with today's tracker")
+        data = _from_history("models/sdm68.bin")
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_bytes(got.stdout)
+        out.write_bytes(data)
     return out
+
+
+def dataset_core():
+    """Path of the pinned revision's native core (libaumotion.so), built once into .cache/au/ by that
+    revision's own wasm/build-native.sh from its own sources (needs g++)."""
+    out = ROOT / ".cache" / "au" / f"core-{DATASET_SDM_REVISION}" / "libaumotion.so"
+    if out.exists():
+        return out
+    import io
+    import shutil
+    import tarfile
+    import tempfile
+    got = subprocess.run(["git", "-C", str(ROOT), "archive", DATASET_SDM_REVISION, "wasm"], capture_output=True)
+    if got.returncode != 0:
+        _from_history("wasm/build-native.sh")  # the same clear message
+    with tempfile.TemporaryDirectory() as tmp:
+        with tarfile.open(fileobj=io.BytesIO(got.stdout)) as tar:
+            tar.extractall(tmp)
+        built = subprocess.run(["bash", "wasm/build-native.sh"], cwd=tmp, capture_output=True, text=True)
+        if built.returncode != 0:
+            raise SystemExit(f"building the core of commit {DATASET_SDM_REVISION} failed:\n{built.stderr[-2000:]}")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(Path(tmp) / "build" / "native" / "libaumotion.so", out)
+    return out
+
+
+def dataset_tracker(sdm=None):
+    """(SDM model path, native core path) for the AU data builders: the pinned revision's pair, or,
+    given `sdm` (--sdm), that model with today's core (build/native)."""
+    if sdm:
+        return str(sdm), str(native.LIB_PATH)
+    return str(dataset_sdm()), str(dataset_core())
 
 
 @dataclass

@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-LIB_PATH = ROOT / "build" / "native" / "libaumotion.so"
+# AUMOTION_NATIVE_LIB: another build of the core (the AU data builders load the pinned revision's,
+# models/au/tracker.py dataset_core()).
+LIB_PATH = Path(os.environ.get("AUMOTION_NATIVE_LIB") or ROOT / "build" / "native" / "libaumotion.so")
 
 _f32p = ctypes.POINTER(ctypes.c_float)
 _u8p = ctypes.POINTER(ctypes.c_uint8)

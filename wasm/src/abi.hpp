@@ -32,7 +32,8 @@
   X(minEyeDistance)       \
   X(detectorMaxInputSide) \
   X(detectorMinNeighbors) \
-  X(detectorScaleFactor)
+  X(detectorScaleFactor)  \
+  X(trackingRegionMargin)
 
 // The result's `mode`: X(name), numbered 0, 1, ... (aumotion::TrackMode).
 #define AU_MODES(X) X(none) X(detected) X(tracked)

@@ -148,6 +148,17 @@ int frameStep(void* p, int w, int hgt, int channels, const char* entry, FrameSte
   auto* h = static_cast<Handle*>(p);
   if (!h) return fail(h, kErrArgs, std::string(entry) + ": null tracker");
   if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
+  // While tracking, an RGBA frame is first converted to grey only around the face (most of a webcam
+  // frame is not face); the whole frame only when that fit needs more, or to detect.
+  if (channels == 4 && h->tracker.tracking() && validSize(w, hgt) && int(h->frame.size()) >= w * hgt * 4) {
+    const PixelRect region = h->tracker.trackingRegion(w, hgt);
+    rgbaToGray(h->frame.data(), w, hgt, h->gray, region);
+    const bool lostIsFinal = step == &FaceTracker::track;
+    if (const FrameResult* r = h->tracker.trackInRegion(h->gray.view(), region, lostIsFinal)) {
+      writeResult(*h, *r);
+      return h->result[at(Result::face)] > 0 ? 1 : 0;
+    }
+  }
   GrayView view;
   if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
   writeResult(*h, (h->tracker.*step)(view));
@@ -332,8 +343,8 @@ void au_tracker_reset(void* p) {
 }
 
 // Options, keys in abi.hpp AU_OPTIONS: acquire threshold, keep threshold, min eye distance px,
-// detector max input side, detector min neighbours, detector scale factor. Returns 0, or -1 for an
-// unknown key or a bad value.
+// detector max input side, detector min neighbours, detector scale factor, tracking region margin
+// (outer-eye distances). Returns 0, or -1 for an unknown key or a bad value.
 int au_tracker_set_option(void* p, int key, float value) {
   auto* h = static_cast<Handle*>(p);
   if (!h) return fail(h, kErrArgs, "au_tracker_set_option: null tracker");
@@ -352,6 +363,10 @@ int au_tracker_set_option(void* p, int key, float value) {
     case Option::detectorScaleFactor:
       if (value <= 1.0f || value > 2.0f) return fail(h, kErrArgs, "detectorScaleFactor must be over 1 and at most 2");
       o.detect.scaleFactor = value;
+      break;
+    case Option::trackingRegionMargin:
+      if (value < 0 || value > 100) return fail(h, kErrArgs, "trackingRegionMargin must be 0 to 100 (outer-eye distances)");
+      o.trackingRegionMargin = value;
       break;
     case Option::count: break;
   }

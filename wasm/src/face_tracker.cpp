@@ -84,6 +84,35 @@ const FrameResult& FaceTracker::fitBox(const GrayView& frame, const Box& box, bo
   return result_;
 }
 
+PixelRect FaceTracker::trackingRegion(int width, int height) const {
+  const Point2 l = previous_.p[36], rt = previous_.p[45];
+  const float margin = options_.trackingRegionMargin * std::hypot(rt.x - l.x, rt.y - l.y);
+  float x0 = previous_.p[0].x, y0 = previous_.p[0].y, x1 = x0, y1 = y0;
+  for (const Point2& p : previous_.p) {
+    x0 = std::fmin(x0, p.x); y0 = std::fmin(y0, p.y);
+    x1 = std::fmax(x1, p.x); y1 = std::fmax(y1, p.y);
+  }
+  auto clampTo = [](float v, int hi) { return !(v > 0) ? 0 : (v >= float(hi) ? hi : int(v)); };
+  return PixelRect{clampTo(std::floor(x0 - margin), width), clampTo(std::floor(y0 - margin), height),
+                   clampTo(std::ceil(x1 + margin) + 1, width), clampTo(std::ceil(y1 + margin) + 1, height)};
+}
+
+const FrameResult* FaceTracker::trackInRegion(const GrayView& frame, const PixelRect& region, bool lostIsFinal) {
+  if (!tracking_) return nullptr;
+  pyramid_.build(frame, region);
+  Shape68 shape = fitter_.initialFromShape(previous_);
+  const float conf = fitter_.fit(pyramid_, shape);
+  if (fitter_.leftValid()) return nullptr;
+  if (conf >= keepThreshold() && plausible(shape, frame)) {
+    finish(frame, shape, conf, TrackMode::Tracked);
+    return &result_;
+  }
+  if (!lostIsFinal) return nullptr;
+  tracking_ = false;
+  result_ = FrameResult{};
+  return &result_;
+}
+
 const FrameResult& FaceTracker::track(const GrayView& frame) {
   pyramid_.build(frame);
   if (!trackPrevious(frame)) result_ = FrameResult{};

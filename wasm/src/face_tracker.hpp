@@ -14,6 +14,10 @@ struct TrackerOptions {
   float acquireThreshold = -1;  // < 0: the model's calibrated threshold
   float keepThreshold = -1;     // < 0: 0.6 x the acquire threshold
   float minEyeDistance = 10;    // pixels; a smaller "face" is treated as lost
+  // A tracked RGBA frame is converted to grey only within this many outer-eye distances of the last
+  // landmark box (the largest patch reaches 0.28 beyond its landmark, and a fit moves landmarks well
+  // under 0.5 between frames); a fit that needs more falls back to the whole frame, same result.
+  float trackingRegionMargin = 0.8f;
   DetectOptions detect;
 };
 
@@ -51,6 +55,17 @@ class FaceTracker {
   // first whose fit passes the acquire threshold, as a detection in process() would. No face (and
   // no tracking) when none passes.
   const FrameResult& acquire(const GrayView& frame, const Box* boxes, const float* rolls, int count);
+
+  // Tracking from a frame that is grey only inside trackingRegion() (the caller converts just that
+  // much of an RGBA frame: most of a 640x480 frame is not face). The same result as track() on the
+  // whole frame, or null, leaving the tracker as it was, when this frame needs the whole frame: a
+  // patch left the region, nothing is tracked, or the face is lost and `lostIsFinal` is false
+  // (process() then detects on the whole frame).
+  const FrameResult* trackInRegion(const GrayView& frame, const PixelRect& region, bool lostIsFinal);
+  // The pixels a tracked frame's fit reads: the last face's landmark box plus
+  // options().trackingRegionMargin. Valid while tracking.
+  PixelRect trackingRegion(int width, int height) const;
+  bool tracking() const { return tracking_; }
   const FrameResult& result() const { return result_; }
 
  private:

@@ -1,26 +1,45 @@
 #include "hog.hpp"
 
 #include <cmath>
+#include <cstring>
+#if defined(__wasm_simd128__) && !defined(AUMOTION_SCALAR)
+#include <wasm_simd128.h>
+#endif
 
 namespace aumotion {
 
-void GrayPyramid::build(const GrayView& base) {
+void GrayPyramid::build(const GrayView& base) { build(base, PixelRect{0, 0, base.width, base.height}); }
+
+void GrayPyramid::build(const GrayView& base, const PixelRect& region) {
   views_[0] = base;
+  valid_[0] = PixelRect{region.x0 > 0 ? region.x0 : 0, region.y0 > 0 ? region.y0 : 0,
+                        region.x1 < base.width ? region.x1 : base.width, region.y1 < base.height ? region.y1 : base.height};
   levels_ = 1;
   while (levels_ < kMaxLevels) {
     const GrayView& src = views_[levels_ - 1];
+    const PixelRect& in = valid_[levels_ - 1];
     const int w = src.width / 2, h = src.height / 2;
     if (w < 8 || h < 8) break;
     GrayImage& dstImg = images_[levels_];
     dstImg.resize(w, h);
     uint8_t* dst = dstImg.data();
-    for (int y = 0; y < h; ++y) {
+    // The level's pixels whose 2x2 blocks lie inside the level below's valid region.
+    const PixelRect out{(in.x0 + 1) / 2, (in.y0 + 1) / 2, in.x1 / 2 < w ? in.x1 / 2 : w, in.y1 / 2 < h ? in.y1 / 2 : h};
+    for (int y = out.y0; y < out.y1; ++y) {
       const uint8_t* r0 = src.data + size_t(2 * y) * src.stride;
       const uint8_t* r1 = r0 + src.stride;
-      for (int x = 0; x < w; ++x)
-        dst[y * w + x] = uint8_t((r0[2 * x] + r0[2 * x + 1] + r1[2 * x] + r1[2 * x + 1] + 2) >> 2);
+      uint8_t* row = dst + size_t(y) * w;
+      // Each 2x2 block read as two 16-bit words: a loop the compiler vectorises (byte pairs at a
+      // stride of 2 it does not). Integer arithmetic: every build gives the same bytes.
+      for (int x = out.x0; x < out.x1; ++x) {
+        uint16_t a, b;
+        std::memcpy(&a, r0 + 2 * x, 2);
+        std::memcpy(&b, r1 + 2 * x, 2);
+        row[x] = uint8_t(((a & 255u) + (a >> 8) + (b & 255u) + (b >> 8) + 2u) >> 2);
+      }
     }
     views_[levels_] = dstImg.view();
+    valid_[levels_] = out;
     ++levels_;
   }
 }
@@ -61,9 +80,41 @@ static inline float fastAtan2(float y, float x) {
   return mx == 0.0f ? 0.0f : r;
 }
 
+#if defined(__wasm_simd128__) && !defined(AUMOTION_SCALAR)
+// Four bilinear samples at once (all inside the image): the same IEEE operations per lane as
+// sampleBilinearInside, so the samples are bit-identical to the scalar path's. WASM has no
+// gather, so the four 2x2 neighbourhoods are read as 16-bit pairs, one lane at a time.
+static inline void sampleFourInside(const GrayView& img, const float* xs, const float* ys, float* dst) {
+  const v128_t x = wasm_v128_load(xs), y = wasm_v128_load(ys);
+  const v128_t xi = wasm_i32x4_trunc_sat_f32x4(x), yi = wasm_i32x4_trunc_sat_f32x4(y);
+  const v128_t fx = wasm_f32x4_sub(x, wasm_f32x4_convert_i32x4(xi));
+  const v128_t fy = wasm_f32x4_sub(y, wasm_f32x4_convert_i32x4(yi));
+  const v128_t off = wasm_i32x4_add(wasm_i32x4_mul(yi, wasm_i32x4_splat(img.stride)), xi);
+  const uint8_t* base = img.data;
+  const size_t stride = size_t(img.stride);
+  uint16_t t[4], b[4];
+  const int o[4] = {wasm_i32x4_extract_lane(off, 0), wasm_i32x4_extract_lane(off, 1), wasm_i32x4_extract_lane(off, 2),
+                    wasm_i32x4_extract_lane(off, 3)};
+  for (int l = 0; l < 4; ++l) {
+    std::memcpy(&t[l], base + o[l], 2);
+    std::memcpy(&b[l], base + o[l] + stride, 2);
+  }
+  const v128_t top16 = wasm_u32x4_extend_low_u16x8(wasm_v128_load64_zero(t));
+  const v128_t bot16 = wasm_u32x4_extend_low_u16x8(wasm_v128_load64_zero(b));
+  const v128_t lo = wasm_i32x4_splat(255);
+  const v128_t p00 = wasm_f32x4_convert_i32x4(wasm_v128_and(top16, lo));
+  const v128_t p01 = wasm_f32x4_convert_i32x4(wasm_u32x4_shr(top16, 8));
+  const v128_t p10 = wasm_f32x4_convert_i32x4(wasm_v128_and(bot16, lo));
+  const v128_t p11 = wasm_f32x4_convert_i32x4(wasm_u32x4_shr(bot16, 8));
+  const v128_t top = wasm_f32x4_add(p00, wasm_f32x4_mul(fx, wasm_f32x4_sub(p01, p00)));
+  const v128_t bot = wasm_f32x4_add(p10, wasm_f32x4_mul(fx, wasm_f32x4_sub(p11, p10)));
+  wasm_v128_store(dst, wasm_f32x4_add(top, wasm_f32x4_mul(fy, wasm_f32x4_sub(bot, top))));
+}
+#endif
+
 // Samples an (S x S) grid centred on the landmark along the patch axes. When the whole grid is
 // inside the image (the usual case) the clamping bilinear sampler is bypassed.
-void HogExtractor::sample(const GrayView& img, Point2 centre, Point2 ux, Point2 uy) {
+void HogExtractor::sample(const GrayView& img, const PixelRect& valid, Point2 centre, Point2 ux, Point2 uy) {
   constexpr int S = kHogGrid + 2;
   const float h = (S - 1) * 0.5f;
   const float x0 = centre.x - h * ux.x - h * uy.x, y0 = centre.y - h * ux.y - h * uy.y;
@@ -74,22 +125,46 @@ void HogExtractor::sample(const GrayView& img, Point2 centre, Point2 ux, Point2 
     minX = std::fmin(minX, cx); maxX = std::fmax(maxX, cx);
     minY = std::fmin(minY, cy); maxY = std::fmax(maxY, cy);
   }
-  const bool inside = minX >= 0 && minY >= 0 && maxX < img.width - 1 && maxY < img.height - 1;
+  const bool inside = minX >= valid.x0 && minY >= valid.y0 && maxX < valid.x1 - 1 && maxY < valid.y1 - 1;
+  if (!inside && !valid.covers(img.width, img.height)) {
+    // A partial pyramid (a tracked frame's region): the clamping sampler must still read only valid
+    // pixels, i.e. the patch may leave the region only where the region reaches the frame's edge.
+    const bool xOk = std::fmax(minX, 0.0f) >= float(valid.x0) &&
+                     (valid.x1 >= img.width || std::fmin(maxX, float(img.width - 1)) < float(valid.x1 - 1));
+    const bool yOk = std::fmax(minY, 0.0f) >= float(valid.y0) &&
+                     (valid.y1 >= img.height || std::fmin(maxY, float(img.height - 1)) < float(valid.y1 - 1));
+    if (!(xOk && yOk)) leftValid_ = true;
+  }
   float* dst = samples_;
   for (int v = 0; v < S; ++v) {
     const float ov = v - h;
     float x = centre.x - h * ux.x + ov * uy.x, y = centre.y - h * ux.y + ov * uy.y;
-    if (inside) {
-      for (int u = 0; u < S; ++u, x += ux.x, y += ux.y) *dst++ = sampleBilinearInside(img, x, y);
-    } else {
+    if (!inside) {
       for (int u = 0; u < S; ++u, x += ux.x, y += ux.y) *dst++ = sampleBilinear(img, x, y);
+      continue;
     }
+#if defined(__wasm_simd128__) && !defined(AUMOTION_SCALAR)
+    // The row's coordinates by the same running sums as the scalar loop (identical bits), then
+    // the samples four at a time.
+    float xs[S], ys[S];
+    for (int u = 0; u < S; ++u, x += ux.x, y += ux.y) {
+      xs[u] = x;
+      ys[u] = y;
+    }
+    constexpr int kVector = S / 4 * 4;
+    for (int u = 0; u < kVector; u += 4) sampleFourInside(img, xs + u, ys + u, dst + u);
+    for (int u = kVector; u < S; ++u) dst[u] = sampleBilinearInside(img, xs[u], ys[u]);
+    dst += S;
+#else
+    for (int u = 0; u < S; ++u, x += ux.x, y += ux.y) *dst++ = sampleBilinearInside(img, x, y);
+#endif
   }
 }
 
-void HogExtractor::describe(const GrayView& img, Point2 centre, Point2 ux, Point2 uy, float* out) {
+void HogExtractor::describe(const GrayView& img, const PixelRect& valid, Point2 centre, Point2 ux, Point2 uy,
+                            float* out) {
   constexpr int S = kHogGrid + 2;
-  sample(img, centre, ux, uy);
+  sample(img, valid, centre, ux, uy);
   // Gradients, magnitudes and orientation bins for the whole grid first: a loop without stores
   // to shared cells, which the compiler vectorises; the voting below scatters and stays scalar.
   const float binScale = kHogBins / 6.28318548f;
@@ -147,7 +222,7 @@ void HogExtractor::extract(const GrayPyramid& pyr, const Point2* points, int n, 
   for (int i = 0; i < n; ++i) {
     // Pixel-centre convention: level coordinate = (x + 0.5) / 2^L - 0.5.
     const Point2 c{(points[i].x + 0.5f) * toLevel - 0.5f, (points[i].y + 0.5f) * toLevel - 0.5f};
-    describe(img, c, ux, uy, out + size_t(i) * kHogDims);
+    describe(img, pyr.valid(level), c, ux, uy, out + size_t(i) * kHogDims);
   }
 }
 

@@ -25,12 +25,19 @@ class GrayPyramid {
  public:
   static constexpr int kMaxLevels = 6;
   void build(const GrayView& base);
+  // Only inside `region` of `base` (the pixels that are valid there): each level is computed where
+  // its 2x2 blocks lie inside the level below's valid pixels (the same values as the whole pyramid's
+  // there), and the rest is stale.
+  void build(const GrayView& base, const PixelRect& region);
   int levels() const { return levels_; }
   const GrayView& level(int i) const { return views_[i]; }
+  // Where level i holds the pyramid's true pixels (all of it after build(base)).
+  const PixelRect& valid(int i) const { return valid_[i]; }
 
  private:
   GrayImage images_[kMaxLevels];  // level 0 is a view of the input, not a copy
   GrayView views_[kMaxLevels];
+  PixelRect valid_[kMaxLevels];
   int levels_ = 0;
 };
 
@@ -41,10 +48,14 @@ class HogExtractor {
   // rotation and scale orient the patches); `points` are the landmark positions in pixels.
   void extract(const GrayPyramid& pyr, const Point2* points, int n, const Similarity& frame, float patchSize,
                float* out);
+  // True when a patch since the last clearLeftValid() needed pixels outside the pyramid's valid
+  // region (a partial pyramid): its features are then meaningless and the caller must rebuild fully.
+  bool leftValid() const { return leftValid_; }
+  void clearLeftValid() { leftValid_ = false; }
 
  private:
-  void sample(const GrayView& img, Point2 centre, Point2 ux, Point2 uy);
-  void describe(const GrayView& img, Point2 centre, Point2 ux, Point2 uy, float* out);
+  void sample(const GrayView& img, const PixelRect& valid, Point2 centre, Point2 ux, Point2 uy);
+  void describe(const GrayView& img, const PixelRect& valid, Point2 centre, Point2 ux, Point2 uy, float* out);
   // Where each gradient sample votes: 4 cells (offsets into hist_, in floats) with bilinear x
   // Gaussian weights. Cells outside the patch point at a scratch cell, so voting has no branches.
   struct Tap {
@@ -59,6 +70,7 @@ class HogExtractor {
   float mag0_[kHogGrid * kHogGrid];
   float mag1_[kHogGrid * kHogGrid];
   int bin_[kHogGrid * kHogGrid];
+  bool leftValid_ = false;
 };
 
 }  // namespace aumotion

@@ -1,16 +1,33 @@
 #include "image.hpp"
 
+#include <cstring>
+
 namespace aumotion {
+
+namespace {
+// 0.299 R + 0.587 G + 0.114 B in 14-bit fixed point, rounded. One little-endian word per pixel (R in
+// the low byte): a loop over words, which the compiler vectorises (WASM SIMD, SSE); byte loads with a
+// stride of 4 it does not. Integer arithmetic, so every build gives the same bytes.
+void grayRow(const uint8_t* rgba, int n, uint8_t* dst) {
+  for (int i = 0; i < n; ++i) {
+    uint32_t p;
+    std::memcpy(&p, rgba + 4 * size_t(i), 4);
+    dst[i] = uint8_t(((p & 255u) * 4899u + ((p >> 8) & 255u) * 9617u + ((p >> 16) & 255u) * 1868u + 8192u) >> 14);
+  }
+}
+}  // namespace
 
 void rgbaToGray(const uint8_t* rgba, int width, int height, GrayImage& out) {
   out.resize(width, height);
-  uint8_t* dst = out.data();
-  const size_t n = size_t(width) * size_t(height);
-  for (size_t i = 0; i < n; ++i) {
-    const uint8_t* p = rgba + 4 * i;
-    // 0.299 R + 0.587 G + 0.114 B in 14-bit fixed point, rounded.
-    dst[i] = uint8_t((p[0] * 4899 + p[1] * 9617 + p[2] * 1868 + 8192) >> 14);
-  }
+  grayRow(rgba, width * height, out.data());
+}
+
+void rgbaToGray(const uint8_t* rgba, int width, int height, GrayImage& out, const PixelRect& region) {
+  out.resize(width, height);
+  const int x0 = region.x0 > 0 ? region.x0 : 0, x1 = region.x1 < width ? region.x1 : width;
+  const int y0 = region.y0 > 0 ? region.y0 : 0, y1 = region.y1 < height ? region.y1 : height;
+  for (int y = y0; y < y1 && x0 < x1; ++y)
+    grayRow(rgba + (size_t(y) * width + x0) * 4, x1 - x0, out.data() + size_t(y) * width + x0);
 }
 
 }  // namespace aumotion

@@ -10,6 +10,12 @@ struct Point2 {
   float x = 0, y = 0;
 };
 
+// A pixel rectangle [x0, x1) x [y0, y1).
+struct PixelRect {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  bool covers(int width, int height) const { return x0 <= 0 && y0 <= 0 && x1 >= width && y1 >= height; }
+};
+
 // A non-owning view of an 8-bit grayscale image (row-major, `stride` bytes per row).
 struct GrayView {
   const uint8_t* data = nullptr;
@@ -40,6 +46,9 @@ class GrayImage {
 // RGBA (4 bytes/pixel) to luma with the BT.601 integer weights OpenCV uses, so detector
 // thresholds trained in OpenCV keep their meaning.
 void rgbaToGray(const uint8_t* rgba, int width, int height, GrayImage& out);
+// The same, only inside `region` (clipped to the frame): `out` is sized for the whole frame, and its
+// pixels outside the region are left as they were.
+void rgbaToGray(const uint8_t* rgba, int width, int height, GrayImage& out, const PixelRect& region);
 
 // Bilinear sample with border clamping; coordinates are pixel centres (0,0 = first pixel).
 inline float sampleBilinear(const GrayView& img, float x, float y) {

@@ -46,21 +46,15 @@ bool SdmModel::parse(const uint8_t* bytes, size_t size, std::string* error) {
     if (!r.ok() || k < 1 || k > 256 || !(s.patchSize > 0 && s.patchSize < 4)) return fail("corrupt stage header");
     s.rank = int(k);
     s.basis.resize(size_t(2 * kNumLandmarks) * k);
-    s.offset.resize(k);
-    std::vector<float> rowScale(k);
+    std::vector<float> offset(k), rowScale(k);
     r.read(s.basis.data(), s.basis.size() * 4);
-    r.read(s.offset.data(), k * 4);
+    r.read(offset.data(), k * 4);
     r.read(rowScale.data(), k * 4);
     const int8_t* q = reinterpret_cast<const int8_t*>(r.skip(size_t(k) * kFeatureDims));
     if (!r.ok()) return fail("file truncated inside a stage");
-    // Stored transposed (feature-major) so the product is an element-wise update over the k
-    // coefficients: it vectorises without reassociating sums, so WASM SIMD and native agree.
-    s.weights.resize(size_t(k) * kFeatureDims);
-    for (uint32_t row = 0; row < k; ++row)
-      for (int j = 0; j < kFeatureDims; ++j)
-        s.weights[size_t(j) * k + row] = rowScale[row] * float(q[size_t(row) * kFeatureDims + j]);
-    if (!finite(s.basis.data(), s.basis.size()) || !finite(s.offset.data(), k) || !finite(rowScale.data(), k))
+    if (!finite(s.basis.data(), s.basis.size()) || !finite(offset.data(), k) || !finite(rowScale.data(), k))
       return fail("non-finite stage parameters");
+    s.regression.assign(q, rowScale.data(), offset.data(), int(k), kFeatureDims);
   }
   confBias_ = r.f32();
   plattA_ = r.f32();
@@ -103,13 +97,7 @@ void SdmFitter::applyStage(const SdmModel::Stage& stage, const GrayPyramid& pyr,
   const Similarity frame = frameOf(shape);
   hog_.extract(pyr, shape.p, kNumLandmarks, frame, stage.patchSize, features_.data());
   const int k = stage.rank;
-  float* c = coeffs_.data();
-  for (int r = 0; r < k; ++r) c[r] = stage.offset[r];
-  const float* w = stage.weights.data();
-  for (int j = 0; j < kFeatureDims; ++j, w += k) {
-    const float f = features_[j];
-    for (int r = 0; r < k; ++r) c[r] += w[r] * f;
-  }
+  stage.regression.apply(features_.data(), coeffs_.data(), scratch_);
   for (int i = 0; i < kNumLandmarks; ++i) {
     Point2 d{0, 0};
     const float* bx = stage.basis.data() + size_t(2 * i) * k;
@@ -126,6 +114,7 @@ void SdmFitter::applyStage(const SdmModel::Stage& stage, const GrayPyramid& pyr,
 
 float SdmFitter::fit(const GrayPyramid& pyr, Shape68& shape) {
   const auto& stages = model_.stages();
+  hog_.clearLeftValid();
   for (size_t s = 0; s < stages.size(); ++s) applyStage(stages[s], pyr, shape);
   // Confidence reads the features the last stage just computed (finest patches, at the shape
   // before its small final update): no extra HOG pass. The head is trained on exactly these.

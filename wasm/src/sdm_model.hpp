@@ -5,7 +5,9 @@
 // predicted in canonical units and rotated/scaled back, so one linear map serves faces of every
 // size and in-plane rotation, and the features need not encode pose. The increment is predicted
 // in a rank-k basis of training increments (k << 136), which keeps the model small and fast:
-//   delta_canonical = Basis * (diag(rowScale) * Wq * phi + offset),   Wq int8, k x (68*128).
+//   delta_canonical = Basis * (diag(rowScale) * Wq * phi + offset),   Wq int8, k x (68*128),
+// with Wq * phi summed in integers (phi rounded to 14-bit fixed point; int_regression.hpp): the same
+// bits in every build, half the bytes of float weights.
 //
 // File format (little endian), version 1:
 //   "AUSD" u32 version | u32 nPoints u32 nStages u32 hogDims | f32 mean[2n] | f32 boxPrior[6]
@@ -18,6 +20,7 @@
 #include <vector>
 #include "geometry.hpp"
 #include "hog.hpp"
+#include "int_regression.hpp"
 
 namespace aumotion {
 
@@ -43,8 +46,7 @@ class SdmModel {
     float patchSize = 0;
     int rank = 0;
     std::vector<float> basis;    // 2n x k, row-major
-    std::vector<float> offset;   // k
-    std::vector<float> weights;  // kFeatureDims x k (transposed), dequantised at load time
+    IntRegression regression;    // HOG features -> k coefficients (offset and row scales included)
   };
 
   bool load(const uint8_t* bytes, size_t size, std::string* error);
@@ -76,6 +78,9 @@ class SdmFitter {
   Shape68 initialFromShape(const Shape68& previous) const;
   // Refines `shape` in place through all stages; returns the confidence.
   float fit(const GrayPyramid& pyr, Shape68& shape);
+  // True when the last fit read outside a partial pyramid's valid pixels (GrayPyramid::build with a
+  // region): its result is meaningless, fit again on the whole frame.
+  bool leftValid() const { return hog_.leftValid(); }
   Similarity frameOf(const Shape68& shape) const { return fitSimilarity(model_.meanShape().p, shape.p, kNumLandmarks); }
 
  private:
@@ -84,6 +89,7 @@ class SdmFitter {
   HogExtractor hog_;
   std::vector<float> features_;
   std::vector<float> coeffs_;
+  IntRegression::Scratch scratch_;
 };
 
 }  // namespace aumotion

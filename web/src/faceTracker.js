@@ -27,6 +27,8 @@ const STATUS_CODES = { args: 'BAD_ARGUMENT', size: 'BAD_ARGUMENT', model: 'MODEL
  * @property {number} [detectorMaxInputSide] the detector runs on the frame scaled down to this side (pixels)
  * @property {number} [detectorMinNeighbors]
  * @property {number} [detectorScaleFactor]
+ * @property {number} [trackingRegionMargin] a tracked RGBA frame is converted to grey only this many outer-eye
+ *   distances around the last face (default 0.8; a fit that needs more uses the whole frame: same landmarks)
  *
  * @typedef {object} FaceTrackerOptions
  * @property {string|URL|Uint8Array} [sdmModel]     default: the package's models/sdm68.bin

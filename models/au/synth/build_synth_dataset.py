@@ -41,7 +41,9 @@ INIT_DETECTOR, INIT_EYES = 0, 1
 _W = {}
 
 
-def _init(sdm):
+def _init(sdm, core):
+    import os
+    os.environ["AUMOTION_NATIVE_LIB"] = core  # before tracker imports native, which loads it
     from tracker import Tracker, OPT_DET_MAX_SIDE
     t = Tracker(sdm=sdm)
     t.set_option(OPT_DET_MAX_SIDE, 320)  # the runtime's webcam default
@@ -75,16 +77,16 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--set", choices=("train", "val"), default="train")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--sdm", default=None, help="SDM model file (default: the one the shipped set was built with, "
-                    "tracker.DATASET_SDM_REVISION)")
+    ap.add_argument("--sdm", default=None, help="SDM model file, tracked with today's core (default: the model and "
+                    "core the shipped set was built with, tracker.DATASET_SDM_REVISION)")
     args = ap.parse_args()
-    from tracker import dataset_sdm
-    sdm = str(args.sdm or dataset_sdm())
+    from tracker import dataset_tracker
+    sdm, core = dataset_tracker(args.sdm)
     d = OUT / args.set
     samples = [json.loads(line) for line in (d / "samples.jsonl").read_text().splitlines() if line]
     jobs = [(str(d / "images" / f"{s['i']:06d}.jpg"), s["eyes"]) for s in samples]
     t0 = time.time()
-    with mp.get_context("spawn").Pool(args.workers, initializer=_init, initargs=(sdm,)) as pool:
+    with mp.get_context("spawn").Pool(args.workers, initializer=_init, initargs=(sdm, core)) as pool:
         results = pool.map(_track, jobs, chunksize=64)
     kept = [k for k, r in enumerate(results) if not isinstance(r, str)]
     drops = {}
