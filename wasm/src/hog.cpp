@@ -56,11 +56,13 @@ HogExtractor::HogExtractor() {
       const int cu0 = int(std::floor(cu)), cv0 = int(std::floor(cv));
       const float fu = cu - float(cu0), fv = cv - float(cv0);
       Tap& tap = taps_[v * kHogGrid + u];
+      tap.count = 0;
       for (int k = 0; k < 4; ++k) {
         const int cx = cu0 + (k & 1), cy = cv0 + (k >> 1);
-        const bool inside = cx >= 0 && cx < kHogCells && cy >= 0 && cy < kHogCells;
-        tap.cell[k] = inside ? (cy * kHogCells + cx) * kHogBins : kScratchCell;
-        tap.weight[k] = g * ((k & 1) ? fu : 1.0f - fu) * ((k >> 1) ? fv : 1.0f - fv);
+        if (cx < 0 || cx >= kHogCells || cy < 0 || cy >= kHogCells) continue;
+        tap.cell[tap.count] = (cy * kHogCells + cx) * kCellStride;
+        tap.weight[tap.count] = g * ((k & 1) ? fu : 1.0f - fu) * ((k >> 1) ? fv : 1.0f - fv);
+        ++tap.count;
       }
     }
 }
@@ -186,20 +188,38 @@ void HogExtractor::describe(const GrayView& img, const PixelRect& valid, Point2 
   }
   for (float& v : hist_) v = 0.0f;
   for (int i = 0; i < kHogGrid * kHogGrid; ++i) {
-    const int b0 = bin_[i] & (kHogBins - 1), b1 = (bin_[i] + 1) & (kHogBins - 1);
-    const float m0 = mag0_[i], m1 = mag1_[i];
     const Tap& tap = taps_[i];
-    for (int k = 0; k < 4; ++k) {
-      float* cell = hist_ + tap.cell[k];
-      cell[b0] += tap.weight[k] * m0;
-      cell[b1] += tap.weight[k] * m1;
+    const int b = bin_[i] & (kHogBins - 1);
+#if defined(__wasm_simd128__) && !defined(AUMOTION_SCALAR)
+    // Both bins in one 64-bit load, multiply-add and store (lanes 0 and 1: the scalar operations).
+    const v128_t m = wasm_f32x4_make(mag0_[i], mag1_[i], 0.0f, 0.0f);
+    for (int k = 0; k < tap.count; ++k) {
+      float* cell = hist_ + tap.cell[k] + b;
+      const v128_t sum = wasm_f32x4_add(wasm_v128_load64_zero(cell), wasm_f32x4_mul(wasm_f32x4_splat(tap.weight[k]), m));
+      wasm_v128_store64_lane(cell, sum, 0);
     }
+#else
+    const float m0 = mag0_[i], m1 = mag1_[i];
+    for (int k = 0; k < tap.count; ++k) {
+      float* cell = hist_ + tap.cell[k] + b;
+      cell[0] += tap.weight[k] * m0;
+      cell[1] += tap.weight[k] * m1;
+    }
+#endif
   }
-  for (int i = 0; i < kHogDims; ++i) out[i] = hist_[i];
+  for (int c = 0; c < kHogCells * kHogCells; ++c) {
+    const float* cell = hist_ + c * kCellStride;
+    out[c * kHogBins] = cell[0] + cell[kHogBins];
+    for (int k = 1; k < kHogBins; ++k) out[c * kHogBins + k] = cell[k];
+  }
   // SIFT normalisation: unit length, clip large gradients (illumination), unit length again.
   for (int pass = 0; pass < 2; ++pass) {
-    float ss = 0;
-    for (int i = 0; i < kHogDims; ++i) ss += out[i] * out[i];
+    // Four running sums (i mod 4), then added pairwise: a fixed order that the compiler can keep in
+    // one SIMD register, so every build sums the same way.
+    float ss4[4] = {0, 0, 0, 0};
+    for (int i = 0; i < kHogDims; i += 4)
+      for (int k = 0; k < 4; ++k) ss4[k] += out[i + k] * out[i + k];
+    const float ss = (ss4[0] + ss4[1]) + (ss4[2] + ss4[3]);
     const float inv = 1.0f / std::sqrt(ss + 1e-6f);
     for (int i = 0; i < kHogDims; ++i) {
       float x = out[i] * inv;

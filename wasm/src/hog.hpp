@@ -56,15 +56,19 @@ class HogExtractor {
  private:
   void sample(const GrayView& img, const PixelRect& valid, Point2 centre, Point2 ux, Point2 uy);
   void describe(const GrayView& img, const PixelRect& valid, Point2 centre, Point2 ux, Point2 uy, float* out);
-  // Where each gradient sample votes: 4 cells (offsets into hist_, in floats) with bilinear x
-  // Gaussian weights. Cells outside the patch point at a scratch cell, so voting has no branches.
+  // Where each gradient sample votes: up to 4 cells inside the patch (offsets into hist_, in
+  // floats), with bilinear x Gaussian weights; samples near the patch border vote into fewer.
   struct Tap {
+    int count;
     int cell[4];
     float weight[4];
   };
-  static constexpr int kScratchCell = kHogDims;
+  // A cell's 8 orientation bins and a 9th that collects bin 0's votes from bin 7's neighbour, so a
+  // sample's two bins (b, b + 1) are always adjacent: one 2-float update per cell. Folded into bin 0
+  // after the votes.
+  static constexpr int kCellStride = kHogBins + 1;
   Tap taps_[kHogGrid * kHogGrid];
-  float hist_[kHogDims + kHogBins];
+  float hist_[kHogCells * kHogCells * kCellStride];
   float samples_[(kHogGrid + 2) * (kHogGrid + 2)];
   // Per gradient sample: the magnitude split between its two orientation bins, and the lower bin.
   float mag0_[kHogGrid * kHogGrid];
