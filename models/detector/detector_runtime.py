@@ -80,8 +80,11 @@ def decode(outs, scale, threshold=0.25, nms_iou=0.45, max_faces=8):
     return keep
 
 
-REFINE_SIZE = 96        # refinement input (pixels, square)
-CAL = (0.0029, 0.0113, 0.9423, 0.9396)   # refined upright box: centre offset (x, y in box sides), size factors (w, h)
+# Refinement input (pixels, square; a multiple of 32). 64 against 96 (evaluate_detector.py, CAL re-measured
+# for each): SDM-gated recall up on 6 sets (lm_val 98.7 -> 99.1 %, small 97.3 -> 98.2 %, yaw 92.5 -> 95.0 %),
+# 1 face fewer of 1,528 expression photos, and the refinement pass 0.75 instead of 1.34 ms (Node).
+REFINE_SIZE = 64
+CAL = (0.0019, 0.0128, 0.9893, 0.9683)   # refined upright box: centre offset (x, y in box sides), size factors (w, h)
 REFINE_FACE = 40.0      # the face's upright box side in the refinement input
 
 

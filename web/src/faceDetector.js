@@ -19,11 +19,12 @@ const STRIDES = [8, 16, 32];
 // and run again: a more accurate box and roll for the SDM start. CAL: the refined box against the
 // 68-point box on landmarks/train (models/detector/calibrate_refine.py): centre offset (x, y, in box
 // sides, face frame), size factors (w, h).
-const REFINE_SIZE = 96, REFINE_FACE = 40, REFINE_TOP = 1;
+// (64, not 96: more faces pass the SDM gate and the pass costs about half; detector_runtime.py.)
+const REFINE_SIZE = 64, REFINE_FACE = 40, REFINE_TOP = 1;
 // Only where it pays: a box side under REFINE_BELOW input pixels, or a roll over REFINE_ROLL radians
 // (a large upright face already has the pixels; this keeps a webcam frame's detection under 3 ms).
 const REFINE_BELOW = 56, REFINE_ROLL = 0.17;
-const CAL = [0.0029, 0.0113, 0.9423, 0.9396];
+const CAL = [0.0019, 0.0128, 0.9893, 0.9683];
 
 /** An upright square box for a rolled axis-aligned box (aspect 1): W = H = side * (|cos| + |sin|). */
 function uprightOf(box, roll) {
