@@ -53,6 +53,21 @@ test('agrees with the Python twin (models/detector/detector_runtime.py) on the s
   }
 });
 
+test('makes the SDM starts the Python twin makes from the same detections (acquireStarts)', () => {
+  // VECTORS.starts: detection lists across the score thresholds, refined or not, rolled, and what
+  // detector_runtime.py acquire_starts() made of them (the evaluation's starts are the pipeline's).
+  assert.ok(VECTORS.starts.length >= 4);
+  for (const [n, c] of VECTORS.starts.entries()) {
+    const got = acquireStarts(c.detections);
+    assert.equal(got.length, c.python.length, `list ${n}: ${got.length} starts vs Python ${c.python.length}`);
+    got.forEach((st, k) => {
+      const want = c.python[k];
+      assert.ok(Math.abs(st.roll - want.roll) < 1e-5, `list ${n} start ${k}: roll ${st.roll} vs ${want.roll}`);
+      for (let q = 0; q < 4; q++) assert.ok(Math.abs(st.upright[q] - want.upright[q]) < 1e-4, `list ${n} start ${k}: upright[${q}] ${st.upright[q]} vs ${want.upright[q]}`);
+    });
+  }
+});
+
 test('finds every tight-cropped face (forehead cut), with an accurate landmark box', async () => {
   let hit = 0;
   const ious = [];

@@ -15,7 +15,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from common import ROOT, read_rgb  # noqa: E402
-from detector_runtime import OnnxDetector  # noqa: E402
+from detector_runtime import OnnxDetector, acquire_starts, with_upright  # noqa: E402
 
 
 def lcg_frame(seed, w, h):
@@ -59,7 +59,28 @@ def main():
                                   "roll": round(d["roll"], 4), "refined": bool(d["refined"])} for d in dets]})
         print(rel, cases[-1]["python"][:1])
     (ROOT / "models" / "face_detector.testvectors.json").write_text(json.dumps(
-        {"description": "Python twin detections (models/detector/make_testvectors.py)", "cases": cases}, indent=1))
+        {"description": "Python twin detections (models/detector/make_testvectors.py)", "cases": cases,
+         "starts": starts_cases()}, indent=1))
+
+
+def starts_cases():
+    """Detection lists and the SDM starts acquire_starts() makes of them: the JS acquireStarts() must
+    make the same (scores across ACQUIRE_MIN_SCORE and ROLL_SWEEP_MIN_SCORE, refined or not, rolled)."""
+    def det(box, score, roll, refined=False):
+        d = with_upright({"box": box, "score": score, "roll": roll, "level": 0})
+        if refined:
+            first = {"box": [box[0] + 3.5, box[1] - 2.25, box[2] * 1.1, box[3] * 1.05], "roll": roll - 0.2}
+            d = dict(d, refined=True, roll=roll + 0.05, upright=[box[0] + 1, box[1] + 2, box[2] * 0.9, box[2] * 0.9],
+                     first=first)
+        return d
+    lists = [
+        [det([100, 80, 120, 130], 0.92, 0.1, refined=True), det([400, 200, 60, 64], 0.41, -0.3)],
+        [det([10, 20, 200, 190], 0.45, 0.7), det([300, 20, 50, 55], 0.35, 0.0), det([350, 300, 40, 40], 0.2, 0.0)],
+        [det([50, 50, 80, 80], 0.28, 0.0)],
+        [det([220, 140, 90, 95], 0.66, -0.78, refined=True)] + [det([40 * k, 10, 30, 30], 0.31 + 0.01 * k, 0.0) for k in range(6)],
+    ]
+    return [{"detections": ds, "python": [{"upright": [round(float(v), 6) for v in up], "roll": round(float(r), 6)}
+                                           for up, r in acquire_starts(ds)]} for ds in lists]
 
 
 if __name__ == "__main__":
