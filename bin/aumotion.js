@@ -2,6 +2,7 @@
 // aumotion command line: `track`, `export` and `bench` (see USAGE).
 // Exit codes: 0 all inputs processed, 1 at least one input failed (others still written), 2 usage.
 import { mkdirSync, readdirSync, readFileSync, renameSync, rmSync, statSync, writeFileSync } from 'node:fs';
+import { setFlagsFromString } from 'node:v8';
 import { availableParallelism } from 'node:os';
 import { basename, extname, join, resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
@@ -12,6 +13,15 @@ import { loadClip, measureThroughput, syntheticClip } from '../web/src/node/thro
 import { parseTrackDocument } from '../web/src/trackExport.js';
 import { COMPRESSION } from '../web/src/gltfPackaging.js';
 import { AumotionError, asAumotionError, fromErrorData } from '../web/src/aumotionError.js';
+
+// Optimise a WebAssembly function only once it has run a while (V8's tiering budget 20 M instead of its
+// 1.8 M default): otherwise onnxruntime-web's start-up code, which runs once, is recompiled by the
+// optimising compiler while the first frame waits. Measured on this 2-core machine: a one-frame
+// `track` 1.0 s -> 0.65-0.7 s, a 200-frame clip 1.9 s -> 1.5-1.6 s, `aumotion bench` per frame unchanged
+// (3.2 ms); at 50 M the start-up gains a little more and the first frames get slower. Set before any
+// WASM is compiled (the modules compile when the pipeline is created, not when imported); process-wide,
+// so the --jobs workers share it.
+setFlagsFromString('--wasm-tiering-budget=20000000');
 
 const HELP = {
   track: `aumotion track <image|video|folder>... [-o out.json | -o dir/] [--csv] [--jobs N]

@@ -548,7 +548,7 @@ function cliBottleneck(rows) {
   const share = mean(clips.map((r) => up.ours / r.ours));
   return ` Start-up (the one-frame row) is ${fmt(up.ours, 0)} ms for ours and ${fmt(up.mediapipe, 0)} ms for MediaPipe; after it each frame adds ${fmt(ours)} ms for ours (decode and JSON included) and ${fmt(theirs)} ms for MediaPipe. ` +
     (up.ours > up.mediapipe && share > 0.5
-      ? `On these clips start-up is ${Math.round(100 * share)}% of ours' time, the next bottleneck; per frame ours is already ${fmtRatio(ours / theirs)} MediaPipe's. Every start loads Node and the modules, compiles onnxruntime-web's 14 MB WASM, creates three sessions and loads the core and the SDM model: split it with \`node --cpu-prof bin/aumotion.js track <clip>\` before cutting.`
+      ? `On these clips start-up is ${Math.round(100 * share)}% of ours' time, the next bottleneck; per frame ours is already ${fmtRatio(ours / theirs)} MediaPipe's. Every start loads Node and the modules, compiles onnxruntime-web's 14 MB WASM, creates three sessions and loads the core and the SDM model (bin/aumotion.js already raises V8's WASM tiering budget, so that start-up code that runs once is not recompiled by the optimising compiler: 1.0 → 0.7 s for one frame; \`--liftoff-only\` starts in 0.55 s but doubles the per-frame time). Next: the refinement session of the face detector created when first needed, and a split of the rest with \`node --cpu-prof bin/aumotion.js track <clip>\`.`
       : `The per-frame cost is the larger part: ${fmtRatio(ours / theirs)} MediaPipe's.`);
 }
 
