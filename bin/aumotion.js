@@ -7,7 +7,7 @@ import { availableParallelism } from 'node:os';
 import { basename, extname, join, resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { createAumotion } from '../web/src/pipeline.js';
-import { startProbe, trackFile } from '../web/src/node/trackFile.js';
+import { startInput, trackFile } from '../web/src/node/trackFile.js';
 import { trackFiles } from '../web/src/node/trackPool.js';
 import { loadClip, measureThroughput, syntheticClip } from '../web/src/node/throughput.js';
 import { parseTrackDocument } from '../web/src/trackExport.js';
@@ -186,11 +186,17 @@ function writeAtomic(path, bytes) {
 
 async function trackForExport(input) {
   if (/\.json$/i.test(input)) return parseTrackDocument(readFileSync(input, 'utf8'));
-  const info = startProbe(input); // runs while the pipeline loads
-  const pipeline = await createAumotion({ au: { threads: 1 } });
+  const opened = startInput(input); // probed and decoding while the pipeline loads
+  let pipeline;
+  try {
+    pipeline = await createAumotion({ au: { threads: 1 } });
+  } catch (err) {
+    await opened.frames.close();
+    throw err;
+  }
   const bar = progress([input]);
   try {
-    return await trackFile(pipeline, input, { info, onProgress: (done, total) => bar.update(0, done, total) });
+    return await trackFile(pipeline, input, { opened, onProgress: (done, total) => bar.update(0, done, total) });
   } finally {
     bar.end();
     await pipeline.dispose();

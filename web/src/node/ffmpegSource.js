@@ -120,8 +120,14 @@ function firstLine(s) {
   return String(s ?? '').trim().split('\n')[0];
 }
 
+/** Frames decoded ahead of the one being processed (bounded memory: this many + 2 frame buffers). */
+const READ_AHEAD = 4;
+
 /**
- * Async iterator over RGBA frames: { index, time (ms), data (Uint8Array, reused), width, height }.
+ * Async iterator over RGBA frames: { index, time (ms), data (Uint8Array, valid until the next frame is
+ * asked for), width, height }. ffmpeg decodes up to READ_AHEAD frames ahead into a small pool of
+ * buffers, so it works while the pipeline does: pulled chunk by chunk instead (the pipe holds 64 KB
+ * of a 1 MB frame), the main thread waited on it for about a fifth of a clip's time.
  * Throws an AumotionError (TRUNCATED, DECODE) if ffmpeg fails (corrupt data, unsupported codec) before the end.
  */
 export async function* decodeFrames(path, info = probe(path)) {
@@ -133,23 +139,44 @@ export async function* decodeFrames(path, info = probe(path)) {
   let spawnError = null;
   proc.on('error', (err) => { spawnError = err; });
   const exited = new Promise((resolve) => proc.on('close', (code) => resolve(code)));
-  const frame = new Uint8Array(frameBytes);
-  let filled = 0, index = 0;
+  const free = Array.from({ length: READ_AHEAD + 2 }, () => new Uint8Array(frameBytes));
+  const ready = [];
+  let filling = null, filled = 0, ended = false, wake = null;
+  const notify = () => { const w = wake; wake = null; w?.(); };
+  const out = proc.stdout;
+  out.on('data', (chunk) => {
+    for (let off = 0; off < chunk.length;) {
+      // A chunk may hold several small frames: past the pool, a buffer more (freed with the frame).
+      filling ??= free.pop() ?? new Uint8Array(frameBytes);
+      const n = Math.min(frameBytes - filled, chunk.length - off);
+      filling.set(chunk.subarray(off, off + n), filled);
+      filled += n;
+      off += n;
+      if (filled === frameBytes) {
+        ready.push(filling);
+        filling = null;
+        filled = 0;
+      }
+    }
+    if (ready.length >= READ_AHEAD) out.pause(); // ffmpeg waits on the full pipe
+    notify();
+  });
+  out.on('end', () => { ended = true; notify(); });
+  out.on('error', () => { ended = true; notify(); }); // ffmpeg's exit code and stderr say why
+  let index = 0, lent = null;
   const dt = info.fps > 0 ? 1000 / info.fps : 0;
   try {
-    for await (const chunk of proc.stdout) {
-      let off = 0;
-      while (off < chunk.length) {
-        const n = Math.min(frameBytes - filled, chunk.length - off);
-        frame.set(chunk.subarray(off, off + n), filled);
-        filled += n;
-        off += n;
-        if (filled === frameBytes) {
-          yield { index, time: index * dt, data: frame, width, height };
-          index++;
-          filled = 0;
-        }
+    for (;;) {
+      if (lent) {
+        if (free.length < READ_AHEAD + 2) free.push(lent);
+        lent = null;
       }
+      if (ready.length < READ_AHEAD && out.isPaused()) out.resume();
+      while (!ready.length && !ended) await new Promise((resolve) => { wake = resolve; });
+      if (!ready.length) break;
+      lent = ready.shift();
+      yield { index, time: index * dt, data: lent, width, height };
+      index++;
     }
   } finally {
     if (proc.exitCode === null) proc.kill('SIGKILL');

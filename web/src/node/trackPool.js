@@ -7,14 +7,14 @@
 import { Worker, isMainThread, parentPort, workerData } from 'node:worker_threads';
 import { createAumotion } from '../pipeline.js';
 import { trackToCsv, trackToJson } from '../trackExport.js';
-import { startProbe, trackFile } from './trackFile.js';
+import { startInput, trackFile } from './trackFile.js';
 import { AumotionError, toErrorData } from '../aumotionError.js';
 
 const PIPELINE_OPTIONS = { au: { threads: 1 } }; // one core per job
 
-async function trackOne(pipeline, path, csv, onProgress, info) {
+async function trackOne(pipeline, path, csv, onProgress, opened) {
   try {
-    const doc = await trackFile(pipeline, path, { onProgress, info });
+    const doc = await trackFile(pipeline, path, { onProgress, opened });
     return { json: trackToJson(doc), ...(csv ? { csv: trackToCsv(doc) } : {}), frames: doc.frames.length, framesWithFace: doc.summary.framesWithFace };
   } catch (err) {
     return { error: toErrorData(err) }; // crosses the worker_threads boundary by code
@@ -22,8 +22,14 @@ async function trackOne(pipeline, path, csv, onProgress, info) {
 }
 
 async function trackSequential(inputs, { csv, onDone, onProgress }) {
-  const first = startProbe(inputs[0]); // runs while the pipeline loads
-  const pipeline = await createAumotion(PIPELINE_OPTIONS);
+  const first = startInput(inputs[0]); // probed and decoding while the pipeline loads
+  let pipeline;
+  try {
+    pipeline = await createAumotion(PIPELINE_OPTIONS);
+  } catch (err) {
+    await first.frames.close();
+    throw err;
+  }
   try {
     for (let i = 0; i < inputs.length; i++) onDone(i, await trackOne(pipeline, inputs[i], csv, (d, t) => onProgress?.(i, d, t), i === 0 ? first : undefined));
   } finally {
