@@ -5,6 +5,35 @@ import { AumotionError } from './aumotionError.js';
 export class PixelReader {
   constructor() {
     this._ctx = null;
+    this._frame = null; // { data, width, height }: the reused buffer of readFrame()
+    this._copyToFails = false;
+  }
+
+  /**
+   * RGBA bytes of a decoded video frame (a VideoFrame, or a mediabunny VideoSample) at `width` x
+   * `height` (valid until the next call). The browser converts it straight into a reused buffer
+   * (copyTo with format 'RGBA'): in headless Chromium 0.4 ms for a 512x512 frame against 1.9 ms to
+   * draw it and read it back, the same bytes. Frames that need scaling, rotation or flipping, and
+   * browsers whose copyTo cannot convert, go through the canvas (read()).
+   * @returns {Promise<{ data: Uint8Array|Uint8ClampedArray, width: number, height: number }>}
+   */
+  async readFrame(frame, width, height) {
+    const bytes = width * height * 4;
+    const plain = !frame.rotation && !frame.flip && typeof frame.copyTo === 'function';
+    if (plain && !this._copyToFails) {
+      try {
+        if (frame.allocationSize({ format: 'RGBA' }) === bytes) {
+          if (this._frame?.data.length !== bytes) this._frame = { data: new Uint8Array(bytes), width, height };
+          await frame.copyTo(this._frame.data, { format: 'RGBA', colorSpace: 'srgb' });
+          this._frame.width = width;
+          this._frame.height = height;
+          return this._frame;
+        }
+      } catch {
+        this._copyToFails = true; // no RGBA conversion here (older WebCodecs): the canvas from now on
+      }
+    }
+    return this.read(frame, width, height);
   }
 
   /** Draws `source` at `width` x `height` and returns its ImageData (valid until the next call). */

@@ -83,7 +83,7 @@ export function createPipelineHost(post) {
         for await (const { sample, index, time } of video.frames()) {
           try {
             if (cancelled.has(id)) break;
-            const pixels = reader.read(sample, video.width, video.height);
+            const pixels = await reader.readFrame(sample, video.width, video.height);
             const frame = await pipeline.process(pixels.data, video.width, video.height, time);
             rec.push(frame);
             if (postFrames) post({ type: 'frame', id, frame: copyFrame(frame) });
