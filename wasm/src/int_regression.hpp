@@ -17,8 +17,6 @@ class IntRegression {
   static constexpr int kChunk = 16;               // outputs summed together (4 SIMD registers)
   // q: k rows of n int8 weights (row-major), as stored in the model file. n must be even.
   void assign(const int8_t* q, const float* rowScale, const float* offset, int k, int n);
-  int outputs() const { return k_; }
-  int inputs() const { return n_; }
   // The per-call buffers, owned by the caller (one per thread: the weights are shared and const).
   struct Scratch {
     std::vector<int32_t> xq;   // fixed-point inputs, two per 32-bit word (little endian)
