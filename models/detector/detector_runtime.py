@@ -165,7 +165,10 @@ def refine(sess, rgb, det, size=None):
 
 
 ACQUIRE_MIN_SCORE = 0.3   # weaker detections are not tried: the SDM gate alone let a wristwatch through
-ROLL_SWEEP = (0.6, -0.6)  # radians added to the best detection's roll for the last starts
+# Radians added to the best detection's roll for the last starts. The four after +-0.6 (fits are cheap
+# since the integer SDM regression): SDM-gated recall rolled 93.3 -> 95.1 %, dark 96.0 -> 96.4 %, small
+# 98.2 -> 98.7 %, no other set lower, no more false positives (evaluate_detector.py).
+ROLL_SWEEP = (0.6, -0.6, 0.3, -0.3, 1.0, -1.0)
 ROLL_SWEEP_MIN_SCORE = 0.5  # only a detection this sure gets them (each failing start costs three fits)
 
 

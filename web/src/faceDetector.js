@@ -51,7 +51,7 @@ function iou(a, b) {
 export const ACQUIRE_MIN_SCORE = 0.3;
 
 /** Rolls (radians) added to the best detection's own for the last starts: its roll estimate is off by 30-80 deg on some faces rolled 45 deg. */
-export const ROLL_SWEEP = [0.6, -0.6];
+export const ROLL_SWEEP = [0.6, -0.6, 0.3, -0.3, 1.0, -1.0];
 /** Only a detection this sure gets the roll sweep (each failing start costs three fits). */
 export const ROLL_SWEEP_MIN_SCORE = 0.5;
 
@@ -60,7 +60,8 @@ export const ROLL_SWEEP_MIN_SCORE = 0.5;
  * detection also its unrefined box + roll and its axis-aligned box upright (on landmarks/val these
  * rescue profile, dark and rolled faces whose refined start fails the SDM gate), and last, when it
  * scores ROLL_SWEEP_MIN_SCORE, its box at its roll + each ROLL_SWEEP (on the rolled copies of
- * landmarks/val through the pipeline: 27 of 224 faces missed without, 15 with). The Python twin is
+ * landmarks/val through the pipeline: 27 of 224 faces missed without, 15 with ±0.6; evaluate_detector.py's
+ * gated recall on them 93.3 % with ±0.6, 95.1 % with all six). The Python twin is
  * models/detector/detector_runtime.py acquire_starts().
  * @param {{ upright: number[], roll: number, box: number[], score: number, refined?: boolean, first?: { box: number[], roll: number } }[]} detections
  * @returns {{ upright: number[], roll: number }[]}
