@@ -7,7 +7,7 @@ import { availableParallelism } from 'node:os';
 import { basename, extname, join, resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { createAumotion } from '../web/src/pipeline.js';
-import { startInput, trackFile } from '../web/src/node/trackFile.js';
+import { startInputWhile, trackFile } from '../web/src/node/trackFile.js';
 import { trackFiles } from '../web/src/node/trackPool.js';
 import { loadClip, measureThroughput, syntheticClip } from '../web/src/node/throughput.js';
 import { parseTrackDocument } from '../web/src/trackExport.js';
@@ -186,14 +186,8 @@ function writeAtomic(path, bytes) {
 
 async function trackForExport(input) {
   if (/\.json$/i.test(input)) return parseTrackDocument(readFileSync(input, 'utf8'));
-  const opened = startInput(input); // probed and decoding while the pipeline loads
-  let pipeline;
-  try {
-    pipeline = await createAumotion({ au: { threads: 1 } });
-  } catch (err) {
-    await opened.frames.close();
-    throw err;
-  }
+  // The input probed and decoding while the pipeline loads.
+  const { opened, loaded: pipeline } = await startInputWhile(input, () => createAumotion({ au: { threads: 1 } }));
   const bar = progress([input]);
   try {
     return await trackFile(pipeline, input, { opened, onProgress: (done, total) => bar.update(0, done, total) });

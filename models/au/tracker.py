@@ -112,10 +112,11 @@ RES_POSE_OK = _field("poseOk")
 DATASET_SDM_REVISION = "93d247e"
 
 
-def _from_history(path):
-    got = subprocess.run(["git", "-C", str(ROOT), "show", f"{DATASET_SDM_REVISION}:{path}"], capture_output=True)
+def _from_history(*git_args, what):
+    """stdout of `git <git_args>` (something of DATASET_SDM_REVISION), or a clear exit naming `what`."""
+    got = subprocess.run(["git", "-C", str(ROOT), *git_args], capture_output=True)
     if got.returncode != 0 or not got.stdout:
-        raise SystemExit(f"the AU data set is built with the tracker of commit {DATASET_SDM_REVISION}, whose {path} "
+        raise SystemExit(f"the AU data set is built with the tracker of commit {DATASET_SDM_REVISION}, whose {what} "
                          f"this checkout's git history lacks ({got.stderr.decode().strip()}); "
                          "clone with history, or pass --sdm models/sdm68.bin to build with today's tracker")
     return got.stdout
@@ -125,7 +126,7 @@ def dataset_sdm():
     """Path of the pinned SDM model (DATASET_SDM_REVISION), taken from git history into .cache/au/ once."""
     out = ROOT / ".cache" / "au" / f"sdm68-{DATASET_SDM_REVISION}.bin"
     if not out.exists():
-        data = _from_history("models/sdm68.bin")
+        data = _from_history("show", f"{DATASET_SDM_REVISION}:models/sdm68.bin", what="models/sdm68.bin")
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_bytes(data)
     return out
@@ -141,11 +142,9 @@ def dataset_core():
     import shutil
     import tarfile
     import tempfile
-    got = subprocess.run(["git", "-C", str(ROOT), "archive", DATASET_SDM_REVISION, "wasm"], capture_output=True)
-    if got.returncode != 0:
-        _from_history("wasm/build-native.sh")  # the same clear message
+    archive = _from_history("archive", DATASET_SDM_REVISION, "wasm", what="wasm/ (the C++ core)")
     with tempfile.TemporaryDirectory() as tmp:
-        with tarfile.open(fileobj=io.BytesIO(got.stdout)) as tar:
+        with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
             tar.extractall(tmp)
         built = subprocess.run(["bash", "wasm/build-native.sh"], cwd=tmp, capture_output=True, text=True)
         if built.returncode != 0:

@@ -150,7 +150,7 @@ int frameStep(void* p, int w, int hgt, int channels, const char* entry, FrameSte
   if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
   // While tracking, an RGBA frame is first converted to grey only around the face (most of a webcam
   // frame is not face); the whole frame only when that fit needs more, or to detect.
-  if (channels == 4 && h->tracker.tracking() && validSize(w, hgt) && int(h->frame.size()) >= w * hgt * 4) {
+  if (channels == 4 && h->tracker.tracking() && frameProblem(w, hgt, channels, int(h->frame.size())).empty()) {
     const PixelRect region = h->tracker.trackingRegion(w, hgt);
     rgbaToGray(h->frame.data(), w, hgt, h->gray, region);
     const bool lostIsFinal = step == &FaceTracker::track;

@@ -87,14 +87,10 @@ const FrameResult& FaceTracker::fitBox(const GrayView& frame, const Box& box, bo
 PixelRect FaceTracker::trackingRegion(int width, int height) const {
   const Point2 l = previous_.p[36], rt = previous_.p[45];
   const float margin = options_.trackingRegionMargin * std::hypot(rt.x - l.x, rt.y - l.y);
-  float x0 = previous_.p[0].x, y0 = previous_.p[0].y, x1 = x0, y1 = y0;
-  for (const Point2& p : previous_.p) {
-    x0 = std::fmin(x0, p.x); y0 = std::fmin(y0, p.y);
-    x1 = std::fmax(x1, p.x); y1 = std::fmax(y1, p.y);
-  }
+  const Box b = landmarkBox(previous_);
   auto clampTo = [](float v, int hi) { return !(v > 0) ? 0 : (v >= float(hi) ? hi : int(v)); };
-  return PixelRect{clampTo(std::floor(x0 - margin), width), clampTo(std::floor(y0 - margin), height),
-                   clampTo(std::ceil(x1 + margin) + 1, width), clampTo(std::ceil(y1 + margin) + 1, height)};
+  return PixelRect{clampTo(std::floor(b.x - margin), width), clampTo(std::floor(b.y - margin), height),
+                   clampTo(std::ceil(b.x + b.w + margin) + 1, width), clampTo(std::ceil(b.y + b.h + margin) + 1, height)};
 }
 
 const FrameResult* FaceTracker::trackInRegion(const GrayView& frame, const PixelRect& region, bool lostIsFinal) {
@@ -161,12 +157,7 @@ void FaceTracker::finish(const GrayView& frame, const Shape68& shape, float conf
   result_.mode = mode;
   result_.confidence = confidence;
   result_.landmarks = shape;
-  float x0 = shape.p[0].x, y0 = shape.p[0].y, x1 = x0, y1 = y0;
-  for (const Point2& p : shape.p) {
-    x0 = std::fmin(x0, p.x); y0 = std::fmin(y0, p.y);
-    x1 = std::fmax(x1, p.x); y1 = std::fmax(y1, p.y);
-  }
-  result_.box = Box{x0, y0, x1 - x0, y1 - y0};
+  result_.box = landmarkBox(shape);
   previous_ = shape;
   tracking_ = true;
   solvePose(frame);

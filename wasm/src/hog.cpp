@@ -12,8 +12,7 @@ void GrayPyramid::build(const GrayView& base) { build(base, PixelRect{0, 0, base
 
 void GrayPyramid::build(const GrayView& base, const PixelRect& region) {
   views_[0] = base;
-  valid_[0] = PixelRect{region.x0 > 0 ? region.x0 : 0, region.y0 > 0 ? region.y0 : 0,
-                        region.x1 < base.width ? region.x1 : base.width, region.y1 < base.height ? region.y1 : base.height};
+  valid_[0] = region.clipped(base.width, base.height);
   levels_ = 1;
   while (levels_ < kMaxLevels) {
     const GrayView& src = views_[levels_ - 1];
@@ -168,7 +167,7 @@ void HogExtractor::describe(const GrayView& img, const PixelRect& valid, Point2 
   constexpr int S = kHogGrid + 2;
   sample(img, valid, centre, ux, uy);
   // Gradients, magnitudes and orientation bins for the whole grid first: a loop without stores
-  // to shared cells, which the compiler vectorises; the voting below scatters and stays scalar.
+  // to shared cells, which the compiler vectorises; the voting below scatters, one cell at a time.
   const float binScale = kHogBins / 6.28318548f;
   for (int v = 0; v < kHogGrid; ++v) {
     const float* row = samples_ + (v + 1) * S + 1;

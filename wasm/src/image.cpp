@@ -24,10 +24,9 @@ void rgbaToGray(const uint8_t* rgba, int width, int height, GrayImage& out) {
 
 void rgbaToGray(const uint8_t* rgba, int width, int height, GrayImage& out, const PixelRect& region) {
   out.resize(width, height);
-  const int x0 = region.x0 > 0 ? region.x0 : 0, x1 = region.x1 < width ? region.x1 : width;
-  const int y0 = region.y0 > 0 ? region.y0 : 0, y1 = region.y1 < height ? region.y1 : height;
-  for (int y = y0; y < y1 && x0 < x1; ++y)
-    grayRow(rgba + (size_t(y) * width + x0) * 4, x1 - x0, out.data() + size_t(y) * width + x0);
+  const PixelRect r = region.clipped(width, height);
+  for (int y = r.y0; y < r.y1 && r.x0 < r.x1; ++y)
+    grayRow(rgba + (size_t(y) * width + r.x0) * 4, r.x1 - r.x0, out.data() + size_t(y) * width + r.x0);
 }
 
 }  // namespace aumotion

@@ -14,6 +14,10 @@ struct Point2 {
 struct PixelRect {
   int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
   bool covers(int width, int height) const { return x0 <= 0 && y0 <= 0 && x1 >= width && y1 >= height; }
+  // The part inside a width x height frame.
+  PixelRect clipped(int width, int height) const {
+    return PixelRect{x0 > 0 ? x0 : 0, y0 > 0 ? y0 : 0, x1 < width ? x1 : width, y1 < height ? y1 : height};
+  }
 };
 
 // A non-owning view of an 8-bit grayscale image (row-major, `stride` bytes per row).

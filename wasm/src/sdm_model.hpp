@@ -15,6 +15,7 @@
 //   | f32 confBias f32 confPlattA f32 confPlattB f32 confThreshold f32 confW[n*hogDims]
 //   | u32 crc32(all previous bytes)
 #pragma once
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -34,6 +35,16 @@ struct Shape68 {
 struct Box {
   float x = 0, y = 0, w = 0, h = 0;
 };
+
+// The bounding box of the landmarks.
+inline Box landmarkBox(const Shape68& shape) {
+  float x0 = shape.p[0].x, y0 = shape.p[0].y, x1 = x0, y1 = y0;
+  for (const Point2& p : shape.p) {
+    x0 = std::fmin(x0, p.x); y0 = std::fmin(y0, p.y);
+    x1 = std::fmax(x1, p.x); y1 = std::fmax(y1, p.y);
+  }
+  return Box{x0, y0, x1 - x0, y1 - y0};
+}
 
 // Where the mean shape sits in a face box: centre offset and scale, in units of the box width.
 struct BoxPrior {

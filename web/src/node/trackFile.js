@@ -21,7 +21,7 @@ function startProbe(path) {
  * `track` waited about 0.1 s on it). Iterate `frames` once, or close() it.
  * @returns {{ info: Promise<object>, frames: AsyncIterable<object> & { close: () => Promise<void> } }}
  */
-export function startInput(path) {
+function startInput(path) {
   const info = startProbe(path);
   const gen = (async function* () { yield* decodeFrames(path, await info); })();
   const first = gen.next();
@@ -36,10 +36,28 @@ export function startInput(path) {
 }
 
 /**
+ * startInput(path), then `load()` (the pipeline, which the input's probe and first frames overlap):
+ * both, or, when `load` fails, the started decoder closed and the error thrown.
+ * @template T
+ * @param {string} path
+ * @param {() => Promise<T>} load
+ * @returns {Promise<{ opened: ReturnType<typeof startInput>, loaded: T }>}
+ */
+export async function startInputWhile(path, load) {
+  const opened = startInput(path);
+  try {
+    return { opened, loaded: await load() };
+  } catch (err) {
+    await opened.frames.close();
+    throw err;
+  }
+}
+
+/**
  * @param {import('../pipeline.js').Aumotion} pipeline
  * @param {string} path
  * @param {{ onProgress?: (done: number, total: number) => void, opened?: ReturnType<typeof startInput> }} [opts]
- *   `opened`: startInput(path), called while the pipeline loaded
+ *   `opened`: from startInputWhile(path, ...), started while the pipeline loaded
  */
 export async function trackFile(pipeline, path, { onProgress, opened } = {}) {
   try {

@@ -7,7 +7,7 @@
 import { Worker, isMainThread, parentPort, workerData } from 'node:worker_threads';
 import { createAumotion } from '../pipeline.js';
 import { trackToCsv, trackToJson } from '../trackExport.js';
-import { startInput, trackFile } from './trackFile.js';
+import { startInputWhile, trackFile } from './trackFile.js';
 import { AumotionError, toErrorData } from '../aumotionError.js';
 
 const PIPELINE_OPTIONS = { au: { threads: 1 } }; // one core per job
@@ -22,14 +22,8 @@ async function trackOne(pipeline, path, csv, onProgress, opened) {
 }
 
 async function trackSequential(inputs, { csv, onDone, onProgress }) {
-  const first = startInput(inputs[0]); // probed and decoding while the pipeline loads
-  let pipeline;
-  try {
-    pipeline = await createAumotion(PIPELINE_OPTIONS);
-  } catch (err) {
-    await first.frames.close();
-    throw err;
-  }
+  // The first input probed and decoding while the pipeline loads.
+  const { opened: first, loaded: pipeline } = await startInputWhile(inputs[0], () => createAumotion(PIPELINE_OPTIONS));
   try {
     for (let i = 0; i < inputs.length; i++) onDone(i, await trackOne(pipeline, inputs[i], csv, (d, t) => onProgress?.(i, d, t), i === 0 ? first : undefined));
   } finally {
