@@ -10,7 +10,7 @@ import assert from 'node:assert/strict';
 import { existsSync } from 'node:fs';
 import { join } from 'node:path';
 import { AU_NAMES, arkitShapesOf } from '../web/src/auNames.js';
-import { labelsOf, trainSpecs, valSpecs } from '../models/au/synth/render_synth.js';
+import { DENSE_FROM, labelsOf, trainSpecs, valSpecs } from '../models/au/synth/render_synth.js';
 import { EXPRESSION_UNITS } from '../models/au/synth/build_synth_head.js';
 import { ROOT } from './helpers/fixtures.js';
 
@@ -46,6 +46,27 @@ test('training specs: reproducible from the seed, labels in 0..1, exclusive AUs 
   // every AU is drawn in at least 2 % of the samples (1/24 of the single-AU ones plus combinations;
   // mouthFrown, which excludes both smiles, is the rarest)
   for (const [k, n] of active.entries()) assert.ok(n >= 8, `${AU_NAMES[k]} active in only ${n} of 400`);
+});
+
+test('dense training specs (from DENSE_FROM on): many AUs at once, each about as often, exclusions kept', () => {
+  const dense = trainSpecs(DENSE_FROM + 600, 1, TARGETS).slice(DENSE_FROM);
+  // the sparse renders before DENSE_FROM are the same whatever the count (the shipped set stays reproducible)
+  assert.deepEqual(trainSpecs(300, 1, TARGETS), trainSpecs(DENSE_FROM + 600, 1, TARGETS).slice(0, 300));
+  const active = new Array(24).fill(0);
+  let on = 0;
+  for (const s of dense) {
+    assert.deepEqual(s.labels, labelsOf(s.weights));
+    const set = s.labels.map((v) => v > 0);
+    on += set.filter(Boolean).length;
+    set.forEach((v, k) => { if (v) active[k]++; });
+    for (const [x, y] of [['jawLeft', 'jawRight'], ['eyeBlinkLeft', 'eyeWideLeft'], ['cheekPuff', 'jawOpen'], ['mouthSmileLeft', 'mouthFrown']]) {
+      assert.ok(!(set[AU[x]] && set[AU[y]]), `sample ${s.i}: ${x} with ${y}`);
+    }
+  }
+  const mean = on / dense.length;
+  assert.ok(mean > 4 && mean < 8, `${mean.toFixed(2)} AUs on per render`);
+  // each AU on in 8-40 % of the renders (exclusions make cheekPuff and mouthFrown the rarest), 6 % in the sparse ones
+  for (const [k, n] of active.entries()) assert.ok(n >= 0.08 * dense.length && n <= 0.4 * dense.length, `${AU_NAMES[k]} on in ${n} of ${dense.length}`);
 });
 
 test('validation specs: per identity, one ramp 0 -> 1 -> 0 per AU with every other AU at 0', () => {

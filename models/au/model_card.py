@@ -122,11 +122,14 @@ ethnicity targets and about 280 local head, nose, mouth, chin, cheek, brow, eye 
 blotches and brows, short hair, gaze, light (hemisphere, key, fill; colour, direction, tone mapping), head pose
 (yaw σ 15°, pitch σ 9°, roll σ 7°), camera (fov 25–65°, face 28–80 % of the frame height), backgrounds (plain,
 gradients, clutter, noise), blur, gain, contrast, noise, grey and JPEG quality 0.35–0.95, rendered by three.js in
-headless Chromium. Expressions: neutral, one of our AUs, or a few at once, plus ARKit shapes we do not output
+headless Chromium. Expressions: 18,000 sparse renders (neutral, one of our AUs, or a few at once) and 20,000 dense
+ones (each AU on independently with p = 0.3, ~5.6 at once, so each is set in about a quarter of them and no two are
+tied as on real faces), plus ARKit shapes we do not output
 (mouthFunnel, eyeSquint, cheekSquint, browInnerUp, ...) as distractors labelled 0. Every render goes through the
 real tracker (detector, else the SDM from a landmark box on the drawn eyes, as a tracked frame starts) and the
 runtime's crop: {m['synthetic_train_samples']:,} training crops; each batch is {round(100 * m['synth_fraction'])} % synthetic, its labels
-weighted {m.get('synth_weight', 1):g}× (the net tells the two domains apart, and with equal weight keeps the teacher's habits on them).
+weighted {m.get('synth_weight', 1):g}× (the net tells the two domains apart; a larger weight, with the dense renders' many labels,
+cost teacher loss: `models/au/DATASET.md`).
 Validation: 6 identities from a seed range never drawn for training, each AU ramped alone (below).
 Terms: anny's code is Apache-2.0 and its MakeHuman mesh and Face Units targets are CC0 1.0; the renders and
 the crops are the project's own.
@@ -354,7 +357,7 @@ and in headless Chromium with 1 and 2 threads, for int8 and float32.
 bash wasm/build-native.sh                  # the native core: crops are made by the runtime's code
 python3 models/au/build_dataset.py         # teacher labels + our crops -> .cache/au (~7 min, 2 cores; tracks with the pinned SDM, below)
 python3 models/au/splits.py                # identity-disjoint split
-bash models/au/synth/build.sh              # synthetic faces with exact labels -> .cache/au/synth (~45 min)
+bash models/au/synth/build.sh              # synthetic faces with exact labels -> .cache/au/synth (~55 min)
 python3 models/au/train_au.py              # -> models/au24.onnx, metrics, test vectors ({m['epochs']} epochs)
 python3 models/au/quantize.py              # -> models/au24.int8.onnx (the runtime default)
 python3 models/au/export_val_labels.py && node models/au/eval_stability.js   # 1€ filter stability
@@ -362,13 +365,13 @@ python3 models/au/export_val_labels.py && node models/au/eval_stability.js   # 1
 ```
 Needs `../shared/data` (faces, landmarks, videos, teacher), PyPI `mediapipe`, `torch`, `onnx`, `onnxruntime`,
 and for the synthetic faces Chromium (`apt-get install chromium`) and `node_modules`.
-Training took {m['train_seconds']} s on 2 CPU cores.
+Training took {m['train_seconds']} s on 1 thread of a 2-core machine (another training on the other core).
 The data set builders (build_dataset.py, synth/build_synth_dataset.py) track with the tracker of commit
 `93d247e` (`models/au/tracker.py` DATASET_SDM_REVISION): its SDM model and its C++ core, taken from git history
 and built into `.cache/au/` (needs g++): the shipped set was built with them, and the defaults rebuild it byte
 for byte. Its landmarks are today's within 0.03 px (today's core sums the SDM regression in integers); today's
 confidence head (issue 13) keeps a few dozen other photos and renders (`--sdm models/sdm68.bin`, with today's
-core), and a retrain on that set measured teacher loss 0.149 against 0.139 (training variance), so it was not
+core), and a retrain of the previous model on that set measured teacher loss 0.149 against its 0.139 (training variance), so it was not
 shipped.
 """
     Path(args.out).write_text(card)

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Int8 quantisation of au24.onnx (static, QDQ, per-channel weights, calibrated on 200 training
 crops: 150 real, 50 synthetic, so the activation ranges cover the expressions only the synthetic
-faces show) -> models/au24.int8.onnx, the model the runtime loads by default. Records the accuracy cost
+faces show; the first convolution stays float, see first_conv) -> models/au24.int8.onnx, the model the runtime loads by default. Records the accuracy cost
 (validation loss of both) in models/au24.metrics.json; speed of both is in docs/BENCHMARKS.md.
 
     python3 models/au/quantize.py
@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import onnx
 import onnxruntime as ort
 from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
 
@@ -29,6 +30,13 @@ class Calibration(CalibrationDataReader):
         return next(self.batches, None)
 
 
+def first_conv(path):
+    """The name of the model's first Conv node. It stays float: with 3 input channels onnxruntime-web's
+    int8 convolution is its slowest kernel here (0.38 ms of the 1.34 ms a frame; the float one 0.14 ms,
+    measured with its profiler on one thread), and the image's own 8 bits gain nothing from int8."""
+    return next(n.name for n in onnx.load(str(path)).graph.node if n.op_type == "Conv")
+
+
 def loss(path, crops, labels):
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     preds = np.concatenate([sess.run(None, {"crop": to_input(crops[i:i + 1]).numpy()})[0] for i in range(len(crops))])
@@ -45,7 +53,8 @@ def main():
     src = ROOT / "models" / "au24.onnx"
     dst = ROOT / "models" / "au24.int8.onnx"
     quantize_static(str(src), str(dst), Calibration(calib), quant_format=QuantFormat.QDQ,
-                    activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=True)
+                    activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=True,
+                    nodes_to_exclude=[first_conv(src)])
     crops, labels = data["crops"][va], data["labels"][va]
     result = {"float32_loss": loss(src, crops, labels), "int8_loss": loss(dst, crops, labels),
               "float32_bytes": src.stat().st_size, "int8_bytes": dst.stat().st_size}

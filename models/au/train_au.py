@@ -168,8 +168,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--epochs", type=int, default=20)
     ap.add_argument("--synth-fraction", type=float, default=0.5, help="share of each batch from the synthetic set")
-    ap.add_argument("--synth-weight", type=float, default=2.0,
-                    help="weight of a synthetic sample's AUs: the net tells the domains apart, and without it keeps the teacher's habits")
+    ap.add_argument("--synth-weight", type=float, default=1.0,
+                    help="weight of a synthetic sample's AUs: the net tells the domains apart, and without it keeps the teacher's "
+                         "habits. 1: a dense render sets ~5.6 AUs (a sparse one ~1), and at 2 the synthetic labels took so much "
+                         "of the loss that the teacher loss rose from 0.139 to 0.175 (models/au/DATASET.md)")
     ap.add_argument("--dead-weight", type=float, default=0.2,
                     help="the teacher's ~0 on TEACHER_DEAD AUs counts this fraction of the AU's weight (0: left out)")
     ap.add_argument("--synth-positive-weight", type=float, default=1.0,

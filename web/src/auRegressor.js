@@ -8,7 +8,7 @@ import { AU_COUNT } from './auNames.js';
 import { loadBytes } from './assets.js';
 import { AumotionError } from './aumotionError.js';
 
-// The int8 model is the default: about 1.6x faster in onnxruntime-web and 3.7x smaller, for a
+// The int8 model is the default: about 1.4x faster in onnxruntime-web and 3.7x smaller, for a
 // validation loss within 0.001 of the float model (models/MODEL_CARD_au24.md).
 export const AU_MODEL_URL = new URL('../../models/au24.int8.onnx', import.meta.url);
 // The float model is for the repository's tests and benchmarks: the npm package ships only the int8

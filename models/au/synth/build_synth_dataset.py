@@ -5,6 +5,7 @@ landmarks, so the CNN trains on the crops it will see at run time, not on ideal 
 
     python3 models/au/synth/build_synth_dataset.py --set train   # .cache/au/synth/train/{crops.npy, meta.npz}
     python3 models/au/synth/build_synth_dataset.py --set val
+    python3 models/au/synth/build_synth_dataset.py --set train --append   # only renders added since (render_synth --start)
 
 Each render is tracked like a photo (tracker reset, detector, SDM). Where the Viola-Jones detector
 finds no face (about half of these renders: dark skin in dim light, turned heads, small faces), the
@@ -77,6 +78,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--set", choices=("train", "val"), default="train")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--append", action="store_true", help="track only the renders added since the last build and append them")
     ap.add_argument("--sdm", default=None, help="SDM model file, tracked with today's core (default: the model and "
                     "core the shipped set was built with, tracker.DATASET_SDM_REVISION)")
     args = ap.parse_args()
@@ -84,27 +86,40 @@ def main():
     sdm, core = dataset_tracker(args.sdm)
     d = OUT / args.set
     samples = [json.loads(line) for line in (d / "samples.jsonl").read_text().splitlines() if line]
-    jobs = [(str(d / "images" / f"{s['i']:06d}.jpg"), s["eyes"]) for s in samples]
+    # --append: every render is tracked on its own (tracker reset, no state between them), so tracking
+    # only the renders after the ones already built and concatenating gives the same files as a full
+    # rebuild (checked: 28,000 renders built in one go equal 18,000 + 10,000 appended, byte for byte).
+    before = json.loads((d / "build_log.json").read_text()) if args.append else None
+    first = before["renders"] if before else 0
+    if first > len(samples):
+        raise SystemExit(f"--append: the built set covers {first} renders, samples.jsonl has {len(samples)}")
+    jobs = [(str(d / "images" / f"{s['i']:06d}.jpg"), s["eyes"]) for s in samples[first:]]
     t0 = time.time()
     with mp.get_context("spawn").Pool(args.workers, initializer=_init, initargs=(sdm, core)) as pool:
-        results = pool.map(_track, jobs, chunksize=64)
-    kept = [k for k, r in enumerate(results) if not isinstance(r, str)]
-    drops = {}
-    for r in results:
+        results = [None] * first + pool.map(_track, jobs, chunksize=64)
+    kept = [k for k in range(first, len(samples)) if not isinstance(results[k], str)]
+    drops = dict(before["dropped"]) if before else {}
+    for r in results[first:]:
         if isinstance(r, str):
             drops[r] = drops.get(r, 0) + 1
     crops = np.stack([results[k][0] for k in kept]) if kept else np.zeros((0, CROP, CROP, 3), np.uint8)
-    np.save(d / "crops.npy", crops)
     col = lambda key, dtype, default=0: np.asarray([samples[k].get(key, default) for k in kept], dtype)  # noqa: E731
-    np.savez(d / "meta.npz", labels=np.asarray([samples[k]["labels"] for k in kept], np.float32).reshape(-1, 24),
-             ramp_au=col("ramp_au", np.int32, -1), ramp_weight=col("ramp_weight", np.float32),
-             identity=col("identity", np.int32), frame=col("frame", np.int32, -1), sample=np.asarray(kept, np.int32),
-             landmarks=np.asarray([results[k][1] for k in kept], np.float32).reshape(-1, 68, 2),
-             confidence=np.asarray([results[k][2] for k in kept], np.float32),
-             init=np.asarray([results[k][3] for k in kept], np.int8))
+    meta = dict(labels=np.asarray([samples[k]["labels"] for k in kept], np.float32).reshape(-1, 24),
+                ramp_au=col("ramp_au", np.int32, -1), ramp_weight=col("ramp_weight", np.float32),
+                identity=col("identity", np.int32), frame=col("frame", np.int32, -1), sample=np.asarray(kept, np.int32),
+                landmarks=np.asarray([results[k][1] for k in kept], np.float32).reshape(-1, 68, 2),
+                confidence=np.asarray([results[k][2] for k in kept], np.float32),
+                init=np.asarray([results[k][3] for k in kept], np.int8))
     by_init = [sum(1 for k in kept if results[k][3] == v) for v in (INIT_DETECTOR, INIT_EYES)]
-    log = {"set": args.set, "renders": len(samples), "kept": len(kept), "kept_detector": by_init[0], "kept_eye_box": by_init[1],
-           "dropped": drops, "seconds": round(time.time() - t0, 1)}
+    if before:
+        old = np.load(d / "meta.npz")
+        meta = {key: np.concatenate([old[key], meta[key]]) for key in meta}
+        crops = np.concatenate([np.load(d / "crops.npy"), crops])
+        by_init = [before["kept_detector"] + by_init[0], before["kept_eye_box"] + by_init[1]]
+    np.save(d / "crops.npy", crops)
+    np.savez(d / "meta.npz", **meta)
+    log = {"set": args.set, "renders": len(samples), "kept": len(crops), "kept_detector": by_init[0], "kept_eye_box": by_init[1],
+           "dropped": drops, "seconds": round(time.time() - t0 + (before["seconds"] if before else 0), 1)}
     (d / "build_log.json").write_text(json.dumps(log, indent=1) + "\n")
     print(json.dumps(log))
 

@@ -3,14 +3,16 @@
 // Chromium (three.js, SwiftShader), every random choice drawn here from one seeded generator, so a
 // set is reproducible from its seed and count.
 //
-//   node models/au/synth/render_synth.js --set train            # 18,000 renders -> .cache/au/synth/train/
+//   node models/au/synth/render_synth.js --set train            # 38,000 renders -> .cache/au/synth/train/
+//   node models/au/synth/render_synth.js --set train --count 48000 --start 38000   # 10,000 more, appended
 //   node models/au/synth/render_synth.js --set val                   # one-AU ramps on held-out identities
 //
 // Writes <set>/images/<i>.jpg and <set>/samples.jsonl (one line per image: the spec, the 24 AU
 // labels, where the eyes were drawn). build_synth_dataset.py then runs the real tracker on them.
 //
 // Train: random identities (age/gender/ethnicity mixes and local head, nose, mouth, chin, cheek,
-// brow, eye and ear modifiers), expressions drawn per sample (neutral, one AU, or a few at once,
+// brow, eye and ear modifiers), expressions drawn per sample (the first DENSE_FROM: neutral, one AU, or a few at once;
+// after them: many AUs at once, each independently,
 // plus "nuisance" ARKit shapes we do not output, such as mouthFunnel or eyeSquint, so that the net
 // learns that they are not our AUs), skin, light, pose, framing, background, degradation.
 // Val: identities from another seed range; for each of the 24 AUs a ramp 0 -> 1 -> 0 with
@@ -143,11 +145,37 @@ function sampleLook(r, { still = false } = {}) {
   };
 }
 
+/**
+ * Many AUs at once, each on independently (p = 0.3, in random order, skipping one that excludes an AU
+ * already on), so every AU is set in about a quarter of these renders instead of 6 % of the sparse
+ * ones, and no two AUs are set together more often than chance: the teacher's real faces tie them
+ * (pucker with jaw, frown with stretch), and a net fed those pairs learns the ties as crosstalk.
+ */
+function sampleDenseExpression(r) {
+  const weights = {};
+  if (r() < 0.08) return weights;
+  const order = AU_NAMES.map((au) => [r(), au]).sort((a, b) => a[0] - b[0]).map(([, au]) => au);
+  const chosen = [];
+  for (const au of order) {
+    if (r() < 0.3 && !chosen.some((c) => excludes(c, au))) chosen.push(au);
+  }
+  for (const au of chosen) setAu(weights, r, au, r() ** 0.8);
+  if (r() < 0.4) {
+    const u = pick(r, NUISANCE);
+    if (!(u in weights)) weights[u] = 0.7 * r();
+  }
+  return weights;
+}
+
+// Renders from this index on draw dense expressions: the first 18,000 (sparse) are the set the
+// previous model was trained on, and stay byte-identical.
+export const DENSE_FROM = 18000;
+
 export function trainSpecs(count, seed, targets) {
   return Array.from({ length: count }, (_, i) => {
     const r = rng(seed + i * 7919);
     const identity = sampleIdentity(r, targets);
-    const expression = sampleExpression(r);
+    const expression = i >= DENSE_FROM ? sampleDenseExpression(r) : sampleExpression(r);
     return { i, identity: seed + i, ramp_au: -1, ramp_weight: 0, ...sampleLook(r), weights: { ...identity, ...expression }, labels: labelsOf(expression) };
   });
 }
@@ -177,7 +205,7 @@ async function main() {
   const args = process.argv.slice(2);
   const opt = (name, dflt) => { const i = args.indexOf(name); return i >= 0 ? args[i + 1] : dflt; };
   const set = opt('--set', 'train');
-  const count = Number(opt('--count', set === 'train' ? 18000 : 0));
+  const count = Number(opt('--count', set === 'train' ? 38000 : 0));
   const seed = Number(opt('--seed', 1));
   const identities = Number(opt('--identities', 6));
   const start = Number(opt('--start', 0));
