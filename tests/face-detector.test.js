@@ -53,6 +53,28 @@ test('agrees with the Python twin (models/detector/detector_runtime.py) on the s
   }
 });
 
+test('the refinement session is made on the first refined detection; a failure there is a coded error, retried', async () => {
+  const c = VECTORS.cases.find((v) => v.python[0].refined);
+  assert.ok(c, 'a test-vector case whose best detection is refined');
+  const face = PNG.sync.read(Buffer.from(c.png, 'base64'));
+  const W = c.width, H = c.height, data = new Uint8Array(W * H * 4);
+  for (let j = 0; j < face.height; j++) data.set(face.data.subarray(j * face.width * 4, (j + 1) * face.width * 4), ((c.at[1] + j) * W + c.at[0]) * 4);
+  let made = 0, fail = true;
+  const { FaceDetector } = await import('../web/src/faceDetector.js');
+  const lazy = new FaceDetector(detector._session, {
+    createRefineSession: async () => { made++; if (fail) throw new Error('no memory'); return detector._refiner(); },
+  });
+  assert.equal((await lazy.detect(new Uint8Array(W * H * 4), W, H)).length, 0);
+  assert.equal(made, 0, 'a frame with nothing to refine makes no session');
+  await assert.rejects(lazy.detect(data, W, H), (e) => e.code === 'MODEL' && /refinement session/.test(e.message));
+  fail = false;
+  const dets = await lazy.detect(data, W, H);
+  assert.equal(made, 2, 'tried again after the failure, then kept');
+  await lazy.detect(data, W, H);
+  assert.equal(made, 2, 'made once');
+  assert.equal(dets[0].refined, true);
+});
+
 test('makes the SDM starts the Python twin makes from the same detections (acquireStarts)', () => {
   // VECTORS.starts: detection lists across the score thresholds, refined or not, rolled, and what
   // detector_runtime.py acquire_starts() made of them (the evaluation's starts are the pipeline's).

@@ -86,11 +86,18 @@ export function acquireStarts(detections, maxStarts = 6, minScore = ACQUIRE_MIN_
 }
 
 export class FaceDetector {
-  constructor(session, { threshold = DETECTOR_THRESHOLD, maxInput = DETECTOR_INPUT, refineSession = null } = {}) {
+  /**
+   * @param {object} session the detector's InferenceSession
+   * @param {object} [options] `createRefineSession`: makes the session of the refinement input (default: `session`)
+   */
+  constructor(session, { threshold = DETECTOR_THRESHOLD, maxInput = DETECTOR_INPUT, createRefineSession = null } = {}) {
     this._session = session;
     // A second session of the same model for the refinement input: onnxruntime-web re-plans a session
-    // whose input shape changes, so one session per shape keeps both warm.
-    this._refineSession = refineSession ?? session;
+    // whose input shape changes, so one session per shape keeps both warm. It is made when a detection
+    // is first refined, not at start-up: most first frames (a face of webcam size, upright) need no
+    // refinement, and creating a session is ~60 ms of the CLI's and the page's start.
+    this._createRefineSession = createRefineSession;
+    this._refineSession = createRefineSession ? null : session;
     this._inputName = session.inputNames[0];
     this._outputNames = session.outputNames;
     this.threshold = threshold;
@@ -224,7 +231,7 @@ export class FaceDetector {
         }
       }
     }
-    const out = await this._refineSession.run({ [this._inputName]: this._rtensor });
+    const out = await (await this._refiner()).run({ [this._inputName]: this._rtensor });
     let best = null;
     for (let l = 0; l < STRIDES.length; l++) {
       const t = out[this._outputNames[l]];
@@ -253,10 +260,24 @@ export class FaceDetector {
     return { box: [px - W / 2, py - H / 2, W, H], score: det.score, roll, upright: [px - wu / 2, py - hu / 2, wu, hu], refined: true, first: { box: det.box, roll: det.roll } };
   }
 
+  /** The refinement session, created on first use (one creation however many callers wait for it). */
+  _refiner() {
+    if (!this._refineSession && this._createRefineSession && this._session) {
+      this._refineSession = this._createRefineSession().catch((e) => {
+        this._refineSession = null; // a later detection tries again
+        throw new AumotionError('MODEL', `the face detector's refinement session could not be created: ${e?.message ?? e}`);
+      });
+    }
+    return this._refineSession ?? this._session;
+  }
+
   async dispose() {
-    if (this._refineSession !== this._session) await this._refineSession?.release?.();
+    const refine = this._refineSession;
+    this._refineSession = null;
+    const r = await Promise.resolve(refine).catch(() => null);
+    if (r && r !== this._session) await r.release?.();
     await this._session?.release?.();
-    this._session = this._refineSession = null;
+    this._session = null;
   }
 }
 
@@ -275,14 +296,13 @@ export async function createFaceDetector({ model = DETECTOR_MODEL_URL, threads, 
   if (wasmPaths) ort.env.wasm.wasmPaths = wasmPaths;
   const bytes = model instanceof Uint8Array ? model : await loadBytes(model, 'face detector model');
   const opts = { executionProviders: ['wasm'], graphOptimizationLevel: 'all' };
-  const made = await Promise.allSettled([ort.InferenceSession.create(bytes, opts), ort.InferenceSession.create(bytes, opts)]);
-  const failed = made.find((m) => m.status === 'rejected');
-  if (failed) {
-    for (const m of made) if (m.status === 'fulfilled') await m.value.release?.();
-    const e = failed.reason;
+  let session;
+  try {
+    session = await ort.InferenceSession.create(bytes, opts);
+  } catch (e) {
     throw new AumotionError('MODEL', `the face detector model could not be loaded: ${e?.message ?? e}`);
   }
-  return new FaceDetector(made[0].value, { threshold, maxInput, refineSession: made[1].value });
+  return new FaceDetector(session, { threshold, maxInput, createRefineSession: () => ort.InferenceSession.create(bytes, opts) });
 }
 
 /**
