@@ -49,9 +49,9 @@ test('training specs: reproducible from the seed, labels in 0..1, exclusive AUs 
 });
 
 test('dense training specs (from DENSE_FROM on): many AUs at once, each about as often, exclusions kept', () => {
-  const dense = trainSpecs(DENSE_FROM + 600, 1, TARGETS).slice(DENSE_FROM);
+  const all = trainSpecs(DENSE_FROM + 600, 1, TARGETS), dense = all.slice(DENSE_FROM);
   // the sparse renders before DENSE_FROM are the same whatever the count (the shipped set stays reproducible)
-  assert.deepEqual(trainSpecs(300, 1, TARGETS), trainSpecs(DENSE_FROM + 600, 1, TARGETS).slice(0, 300));
+  assert.deepEqual(trainSpecs(300, 1, TARGETS), all.slice(0, 300));
   const active = new Array(24).fill(0);
   let on = 0;
   for (const s of dense) {

@@ -89,6 +89,8 @@ def main():
     # --append: every render is tracked on its own (tracker reset, no state between them), so tracking
     # only the renders after the ones already built and concatenating gives the same files as a full
     # rebuild (checked: 28,000 renders built in one go equal 18,000 + 10,000 appended, byte for byte).
+    if args.append and not all((d / f).exists() for f in ("build_log.json", "crops.npy", "meta.npz")):
+        raise SystemExit(f"--append: no built set in {d} to append to (build it once without --append)")
     before = json.loads((d / "build_log.json").read_text()) if args.append else None
     first = before["renders"] if before else 0
     if first > len(samples):

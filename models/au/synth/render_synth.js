@@ -58,6 +58,14 @@ function setAu(weights, r, au, w) {
   units.forEach((u, i) => { weights[u] = Math.max(0, Math.min(1, w * (1 + (i ? -asym : asym)))); });
 }
 
+/** `count` draws of a NUISANCE shape, each set at up to 0.7 unless already set. */
+function addNuisance(weights, r, count) {
+  for (let k = 0; k < count; k++) {
+    const u = pick(r, NUISANCE);
+    if (!(u in weights)) weights[u] = 0.7 * r();
+  }
+}
+
 function sampleExpression(r) {
   const weights = {};
   const mode = r();
@@ -72,13 +80,27 @@ function sampleExpression(r) {
     }
     for (const au of chosen) setAu(weights, r, au, r());
   }
-  if (r() < 0.4) {
-    for (let k = 0, n = 1 + Math.floor(2 * r()); k < n; k++) {
-      const u = pick(r, NUISANCE);
-      if (!(u in weights)) weights[u] = 0.7 * r();
-    }
-  }
+  if (r() < 0.4) addNuisance(weights, r, 1 + Math.floor(2 * r()));
   if ((weights.jawOpen ?? 0) > 0.2 && r() < 0.3) weights.mouthClose = weights.jawOpen * r(); // lips closed over an open jaw
+  return weights;
+}
+
+/**
+ * Many AUs at once, each on independently (p = 0.3, in random order, skipping one that excludes an AU
+ * already on), so every AU is set in about a quarter of these renders instead of 6 % of the sparse
+ * ones, and no two AUs are set together more often than chance: the teacher's real faces tie them
+ * (pucker with jaw, frown with stretch), and a net fed those pairs learns the ties as crosstalk.
+ */
+function sampleDenseExpression(r) {
+  const weights = {};
+  if (r() < 0.08) return weights;
+  const order = AU_NAMES.map((au) => [r(), au]).sort((a, b) => a[0] - b[0]).map(([, au]) => au);
+  const chosen = [];
+  for (const au of order) {
+    if (r() < 0.3 && !chosen.some((c) => excludes(c, au))) chosen.push(au);
+  }
+  for (const au of chosen) setAu(weights, r, au, r() ** 0.8);
+  if (r() < 0.4) addNuisance(weights, r, 1);
   return weights;
 }
 
@@ -143,28 +165,6 @@ function sampleLook(r, { still = false } = {}) {
       noise: r() < 0.3 ? 0 : uniform(r, 0, 10), gray: r() < 0.06, jpeg: uniform(r, 0.35, 0.95), noiseSeed: Math.floor(r() * 1e9),
     },
   };
-}
-
-/**
- * Many AUs at once, each on independently (p = 0.3, in random order, skipping one that excludes an AU
- * already on), so every AU is set in about a quarter of these renders instead of 6 % of the sparse
- * ones, and no two AUs are set together more often than chance: the teacher's real faces tie them
- * (pucker with jaw, frown with stretch), and a net fed those pairs learns the ties as crosstalk.
- */
-function sampleDenseExpression(r) {
-  const weights = {};
-  if (r() < 0.08) return weights;
-  const order = AU_NAMES.map((au) => [r(), au]).sort((a, b) => a[0] - b[0]).map(([, au]) => au);
-  const chosen = [];
-  for (const au of order) {
-    if (r() < 0.3 && !chosen.some((c) => excludes(c, au))) chosen.push(au);
-  }
-  for (const au of chosen) setAu(weights, r, au, r() ** 0.8);
-  if (r() < 0.4) {
-    const u = pick(r, NUISANCE);
-    if (!(u in weights)) weights[u] = 0.7 * r();
-  }
-  return weights;
 }
 
 // Renders from this index on draw dense expressions: the first 18,000 (sparse) are the set the
