@@ -92,18 +92,18 @@ print(json.dumps({"confidence": r.confidence, "landmarks": r.landmarks.ravel().t
 });
 
 // The AU model is trained on crops made natively (models/tools/native.py crop_face) and run on
-// crops made in WASM (tracker.crop): the two must be the same bytes, SIMD path or not.
+// crops made in WASM (tracker.crop, four pixels at a time with SIMD): the two must be the same
+// bytes, for crop sides that are and are not a multiple of 4 and for a face whose crop runs past
+// the frame's edges (border clamping).
 test('the face crop is byte-identical in WASM (tracker.crop) and natively (training)', { skip: skipPython }, async () => {
   const img = samplePhoto(6);
   const wasm = await createFaceTracker({ options: { detectorMaxInputSide: 960 } });
-  const f = wasm.process(img.data, img.width, img.height);
-  assert.ok(f.face);
   const dir = mkdtempSync(join(tmpdir(), 'aumotion-cropparity-'));
-  try {
+  const compare = (rgba, width, height, what) => {
     const raw = join(dir, 'frame.rgba'), lm = join(dir, 'landmarks.f32');
-    writeFileSync(raw, img.data);
-    writeFileSync(lm, Buffer.from(Float32Array.from(f.landmarks).buffer));
-    for (const size of [96, 128]) {
+    writeFileSync(raw, rgba);
+    writeFileSync(lm, Buffer.from(Float32Array.from(wasm.frame.landmarks).buffer));
+    for (const size of [96, 97, 128]) {
       const web = Buffer.from(wasm.crop(size));
       const py = python(`import numpy as np
 sys.path.insert(0, 'models/tools')
@@ -111,13 +111,25 @@ import native
 w, h, size = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[4])
 rgba = np.fromfile(sys.argv[3], np.uint8).reshape(h, w, 4)
 crop = native.crop_face(rgba, np.fromfile(sys.argv[5], np.float32).reshape(68, 2), size)
-print(json.dumps({"hex": crop.tobytes().hex()}))`, [String(img.width), String(img.height), raw, String(size), lm]);
+print(json.dumps({"hex": crop.tobytes().hex()}))`, [String(width), String(height), raw, String(size), lm]);
       const nat = Buffer.from(py.hex, 'hex');
       assert.equal(nat.length, size * size * 3);
       let differ = 0;
       for (let i = 0; i < nat.length; i++) differ += nat[i] !== web[i];
-      assert.equal(differ, 0, `${size} px crop: ${differ} of ${nat.length} bytes differ between WASM and native`);
+      assert.equal(differ, 0, `${what}, ${size} px crop: ${differ} of ${nat.length} bytes differ between WASM and native`);
     }
+  };
+  try {
+    assert.ok(wasm.process(img.data, img.width, img.height).face);
+    compare(img.data, img.width, img.height, 'the photo');
+    // The face panned left until its jaw leaves the frame: the crop samples beyond x = 0.
+    const W = 320, H = 240;
+    const at = (cx) => warpFrame(img, { a: 1.6, b: 0, tx: cx - 1.6 * W / 2, ty: 560 - 1.6 * H / 2 }, W, H);
+    assert.ok(wasm.process(at(350), W, H).face, 'the face is found in the centred frame');
+    for (let cx = 370; cx <= 530; cx += 20) assert.ok(wasm.track(at(cx), W, H).face, `the face is tracked at ${cx}`);
+    const lm = wasm.frame.landmarks, eye = Math.hypot(lm[90] - lm[72], lm[91] - lm[73]);
+    assert.ok(Math.min(...lm.filter((_, i) => i % 2 === 0)) < 0.3 * eye, 'the face reaches the left edge');
+    compare(at(530), W, H, 'a face at the left edge');
   } finally {
     rmSync(dir, { recursive: true, force: true });
     wasm.dispose();
