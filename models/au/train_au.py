@@ -19,6 +19,7 @@ from our own SDM landmarks. The loss is the paper's joint Euclidean loss, sum ov
 import argparse
 import json
 import math
+import re
 import sys
 import time
 from pathlib import Path
@@ -41,6 +42,12 @@ TEACHER_DEAD = ("jawLeft", "jawRight", "jawForward", "mouthFrown", "cheekPuff", 
 TEACHER_MASK = np.array([0.0 if n in TEACHER_DEAD else 1.0 for n in AU_NAMES], np.float32)
 
 
+# Output channels of the five resolutions (48, 24, 12, 6 and 3 px). Measured in onnxruntime-web
+# (int8, 1 thread, models/au/time_arch.py): channel counts that are multiples of 16 run faster than
+# their neighbours, and the last layer's width costs more than its multiply-adds suggest.
+CHANNELS = (16, 24, 48, 96, 128)
+
+
 def conv_bn(cin, cout, stride):
     return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
 
@@ -53,9 +60,9 @@ class AuNet(nn.Module):
     spatial layout (no global pooling) because where a feature is (left eye, mouth corner) matters.
     """
 
-    def __init__(self, width=1.0):
+    def __init__(self, width=1.0, channels=CHANNELS):
         super().__init__()
-        c = [max(8, int(v * width)) for v in (16, 24, 48, 96, 128)]
+        c = [max(8, int(v * width)) for v in channels]
         self.features = nn.Sequential(
             conv_bn(3, c[0], 2),                          # 48
             conv_bn(c[0], c[1], 2), conv_bn(c[1], c[1], 1),  # 24
@@ -141,6 +148,19 @@ def metrics(pred, y, train_mean):
             "count": int(len(y)), "per_au": per_au}
 
 
+def render_mix():
+    """How the synthetic training set was rendered, for the model card: the renders made and the index
+    from which render_synth.js draws dense expressions (its DENSE_FROM, the one place it is set)."""
+    log = ROOT / ".cache" / "au" / "synth" / "train" / "build_log.json"
+    renders = json.loads(log.read_text())["renders"] if log.exists() else None
+    found = re.search(r"export const DENSE_FROM = (\d+);", (HERE / "synth" / "render_synth.js").read_text())
+    dense_from = int(found.group(1)) if found else None
+    if renders is None or dense_from is None:
+        return {}
+    return {"synthetic_renders": renders, "synthetic_sparse_renders": min(renders, dense_from),
+            "synthetic_dense_renders": max(0, renders - dense_from)}
+
+
 def export_onnx(model, path):
     model.eval()
     dummy = torch.zeros(1, 3, INPUT, INPUT)
@@ -184,6 +204,8 @@ def main():
     ap.add_argument("--batch", type=int, default=128)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--width", type=float, default=1.0)
+    ap.add_argument("--channels", default=",".join(map(str, CHANNELS)),
+                    help="output channels at the five resolutions (48, 24, 12, 6, 3 px), before --width")
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--out", default=str(ROOT / "models" / "au24.onnx"))
     ap.add_argument("--seed", type=int, default=1)
@@ -216,7 +238,10 @@ def main():
     # false activations on real faces; 0 leaves those AUs to the synthetic faces alone.
     teacher_w = weights * torch.from_numpy(np.where(TEACHER_MASK > 0, 1.0, args.dead_weight).astype(np.float32))
 
-    model = AuNet(args.width)
+    channels = tuple(int(v) for v in args.channels.split(","))
+    if len(channels) != 5 or min(channels) < 1:
+        raise SystemExit(f"--channels needs 5 positive counts, got {args.channels}")
+    model = AuNet(args.width, channels)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     steps = args.epochs * math.ceil(len(tr) / n_real)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=steps, pct_start=0.15)
@@ -261,11 +286,11 @@ def main():
     export_onnx(model, args.out)
     out = {"validation": m, "validation_by_source": by_source(model, data, va, train_mean),
            "label_sources": label_sources(args.dead_weight),
-           "synthetic_train_samples": int(len(synth["labels"])), "synth_fraction": args.synth_fraction,
+           "synthetic_train_samples": int(len(synth["labels"])), **render_mix(), "synth_fraction": args.synth_fraction,
            "dead_weight": args.dead_weight, "synth_weight": args.synth_weight,
            "synth_positive_weight": args.synth_positive_weight, "synth_loss": args.synth_loss,
            "jitter_sum_abs_delta_per_frame": jitter(model, data, va),
-           "input": [3, INPUT, INPUT], "epochs": args.epochs, "train_samples": int(len(tr)),
+           "input": [3, INPUT, INPUT], "channels": list(channels), "width": args.width, "epochs": args.epochs, "train_samples": int(len(tr)),
            "parameters": int(sum(p.numel() for p in model.parameters())),
            "onnx_bytes": Path(args.out).stat().st_size, "train_seconds": round(time.time() - t0)}
     Path(args.out).with_suffix(".metrics.json").write_text(json.dumps(out, indent=2) + "\n")
