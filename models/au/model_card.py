@@ -204,7 +204,10 @@ def auroc_section(sec):
     rows = ["Each AU's output on the photos of an expression against the neutral photos (`faces/expressions`): AUROC, "
             "and in brackets the mean rise over neutral. MediaPipe = the teacher's labels on the same photos. "
             "\"val\" = identity groups held out of training; \"all\" includes the training photos, which the model was "
-            "fitted to (against the teacher). Interval: paired bootstrap of ours − MediaPipe.", "",
+            "fitted to (against the teacher). Interval: paired bootstrap of ours − MediaPipe. The interval covers the "
+            "photos, not the training run: retrained with another seed, the same recipe's noseSneer/disgust AUROC has "
+            "ranged 0.52–0.73 (models/au/DATASET.md, \"Seed noise\"), so one model's place against MediaPipe on it "
+            "is not a property of the recipe.", "",
             "| AU | vs neutral | photos | n (expression / neutral) | ours | MediaPipe | ours − MediaPipe, 95% |",
             "|---|---|---|---|---|---|---|"]
     for t in sec["tests"]:
