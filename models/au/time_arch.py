@@ -17,23 +17,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from onnxruntime.quantization import CalibrationDataReader
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from quantize import quantize  # noqa: E402
+from quantize import Calibration, quantize  # noqa: E402
 from train_au import CHANNELS, INPUT, AuNet  # noqa: E402
 
 CANDIDATES = ["16,24,48,96,128", "16,24,48,64,96", "16,16,32,64,96", "12,18,36,72,96", "16,16,32,64,128"]
-
-
-class RandomCrops(CalibrationDataReader):
-    def __init__(self, count=16, seed=0):
-        rng = np.random.default_rng(seed)
-        self.batches = iter([{"crop": rng.random((1, 3, INPUT, INPUT), np.float32)} for _ in range(count)])
-
-    def get_next(self):
-        return next(self.batches, None)
 
 
 def build(channels, folder):
@@ -48,7 +38,8 @@ def build(channels, folder):
     torch.onnx.export(model, torch.zeros(1, 3, INPUT, INPUT), str(fp), input_names=["crop"], output_names=["aus"],
                       opset_version=17, dynamo=False)
     q = folder / f"{name}.int8.onnx"
-    quantize(fp, q, RandomCrops())
+    crops = np.random.default_rng(0).integers(0, 256, (16, 128, 128, 3), np.uint8)  # dataset-sized crops
+    quantize(fp, q, Calibration(crops))
     return q, sum(p.numel() for p in model.parameters())
 
 

@@ -42,9 +42,9 @@ TEACHER_DEAD = ("jawLeft", "jawRight", "jawForward", "mouthFrown", "cheekPuff", 
 TEACHER_MASK = np.array([0.0 if n in TEACHER_DEAD else 1.0 for n in AU_NAMES], np.float32)
 
 
-# Output channels of the five resolutions (48, 24, 12, 6 and 3 px). Measured in onnxruntime-web
-# (int8, 1 thread, models/au/time_arch.py): channel counts that are multiples of 16 run faster than
-# their neighbours, and the last layer's width costs more than its multiply-adds suggest.
+# Output channels of the five resolutions (48, 24, 12, 6 and 3 px). In onnxruntime-web (int8, 1 thread,
+# models/au/time_arch.py) the run time follows the multiply-adds of the 24 x 24 px layers most; the
+# narrower nets measured so far were faster and less accurate (models/au/DATASET.md).
 CHANNELS = (16, 24, 48, 96, 128)
 
 

@@ -65,9 +65,10 @@ inline uint8_t blend(const uint8_t* px, const Tap& t) {
 }
 
 #if defined(__wasm_simd128__) && !defined(AUMOTION_SCALAR)
-// RGBA -> RGB, four output pixels at a time (one per lane), with the scalar path's float operations
-// in the same order (tapAt, blend), so the bytes are identical.
-void cropRgba(const uint8_t* rgba, int width, int height, const Similarity& s, int size, uint8_t* out) {
+// Columns [0, size & ~3) of crop row v, four output pixels at a time (one per lane), with the scalar
+// path's float operations in the same order (tapAt, blend), so the bytes are identical. Returns the
+// first column it did not do.
+int cropRgbaRowSimd(const uint8_t* rgba, int width, int height, const Similarity& s, int size, int v, uint8_t* row) {
   const v128_t a = wasm_f32x4_splat(s.a), b = wasm_f32x4_splat(s.b), tx = wasm_f32x4_splat(s.tx), ty = wasm_f32x4_splat(s.ty);
   const v128_t zero = wasm_f32x4_splat(0.0f), half = wasm_f32x4_splat(0.5f);
   const v128_t maxX = wasm_f32x4_splat(float(width - 1)), maxY = wasm_f32x4_splat(float(height - 1));
@@ -76,64 +77,64 @@ void cropRgba(const uint8_t* rgba, int width, int height, const Similarity& s, i
   // Bytes 0-2 of each lane's packed RGB (R | G << 8 | B << 16) -> 12 contiguous bytes.
   const v128_t pack = wasm_i8x16_const(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, 0, 0, 0, 0);
   const int full = size & ~3;
-  for (int v = 0; v < size; ++v) {
-    uint8_t* row = out + size_t(v) * size * 3;
-    const v128_t fv = wasm_f32x4_splat(float(v));
-    for (int u = 0; u < full; u += 4) {
-      const v128_t fu = wasm_f32x4_make(float(u), float(u + 1), float(u + 2), float(u + 3));
-      // p = s.apply(u, v); clamped as !(p > 0) ? 0 : min(p, max)
-      const v128_t px = wasm_f32x4_add(wasm_f32x4_sub(wasm_f32x4_mul(a, fu), wasm_f32x4_mul(b, fv)), tx);
-      const v128_t py = wasm_f32x4_add(wasm_f32x4_add(wasm_f32x4_mul(b, fu), wasm_f32x4_mul(a, fv)), ty);
-      const v128_t x = wasm_v128_bitselect(wasm_v128_bitselect(px, maxX, wasm_f32x4_lt(px, maxX)), zero, wasm_f32x4_gt(px, zero));
-      const v128_t y = wasm_v128_bitselect(wasm_v128_bitselect(py, maxY, wasm_f32x4_lt(py, maxY)), zero, wasm_f32x4_gt(py, zero));
-      const v128_t x0 = wasm_i32x4_trunc_sat_f32x4(x), y0 = wasm_i32x4_trunc_sat_f32x4(y);
-      const v128_t fx = wasm_f32x4_sub(x, wasm_f32x4_convert_i32x4(x0)), fy = wasm_f32x4_sub(y, wasm_f32x4_convert_i32x4(y0));
-      const v128_t dx = wasm_v128_and(wasm_i32x4_lt(x0, lastX), one);  // x1 = x0 + 1 inside the frame, else x0
-      const v128_t r0 = wasm_i32x4_mul(y0, w);
-      const v128_t r1 = wasm_i32x4_add(r0, wasm_v128_and(wasm_i32x4_lt(y0, lastY), w));
-      const v128_t i00 = wasm_i32x4_add(r0, x0), i10 = wasm_i32x4_add(r1, x0);
-      const v128_t i01 = wasm_i32x4_add(i00, dx), i11 = wasm_i32x4_add(i10, dx);
-      auto gather = [rgba](v128_t idx) {
-        uint32_t q[4];
-        std::memcpy(&q[0], rgba + size_t(uint32_t(wasm_i32x4_extract_lane(idx, 0))) * 4, 4);
-        std::memcpy(&q[1], rgba + size_t(uint32_t(wasm_i32x4_extract_lane(idx, 1))) * 4, 4);
-        std::memcpy(&q[2], rgba + size_t(uint32_t(wasm_i32x4_extract_lane(idx, 2))) * 4, 4);
-        std::memcpy(&q[3], rgba + size_t(uint32_t(wasm_i32x4_extract_lane(idx, 3))) * 4, 4);
-        return wasm_v128_load(q);
-      };
-      const v128_t q00 = gather(i00), q01 = gather(i01), q10 = gather(i10), q11 = gather(i11);
-      v128_t packed = wasm_i32x4_splat(0);
-      for (int c = 0; c < 3; ++c) {
-        auto chan = [&](v128_t q) { return wasm_f32x4_convert_i32x4(wasm_v128_and(wasm_u32x4_shr(q, 8 * c), byte)); };
-        const v128_t p00 = chan(q00), p01 = chan(q01), p10 = chan(q10), p11 = chan(q11);
-        const v128_t top = wasm_f32x4_add(p00, wasm_f32x4_mul(fx, wasm_f32x4_sub(p01, p00)));
-        const v128_t bot = wasm_f32x4_add(p10, wasm_f32x4_mul(fx, wasm_f32x4_sub(p11, p10)));
-        const v128_t val = wasm_f32x4_add(wasm_f32x4_add(top, wasm_f32x4_mul(fy, wasm_f32x4_sub(bot, top))), half);
-        packed = wasm_v128_or(packed, wasm_i32x4_shl(wasm_i32x4_trunc_sat_f32x4(val), 8 * c));  // in [0, 255.5]
-      }
-      const v128_t rgb = wasm_i8x16_swizzle(packed, pack);
-      uint8_t* o = row + size_t(u) * 3;
-      wasm_v128_store64_lane(o, rgb, 0);
-      wasm_v128_store32_lane(o + 8, rgb, 2);
+  const v128_t fv = wasm_f32x4_splat(float(v));
+  for (int u = 0; u < full; u += 4) {
+    const v128_t fu = wasm_f32x4_make(float(u), float(u + 1), float(u + 2), float(u + 3));
+    // p = s.apply(u, v); clamped as !(p > 0) ? 0 : min(p, max)
+    const v128_t px = wasm_f32x4_add(wasm_f32x4_sub(wasm_f32x4_mul(a, fu), wasm_f32x4_mul(b, fv)), tx);
+    const v128_t py = wasm_f32x4_add(wasm_f32x4_add(wasm_f32x4_mul(b, fu), wasm_f32x4_mul(a, fv)), ty);
+    const v128_t x = wasm_v128_bitselect(wasm_v128_bitselect(px, maxX, wasm_f32x4_lt(px, maxX)), zero, wasm_f32x4_gt(px, zero));
+    const v128_t y = wasm_v128_bitselect(wasm_v128_bitselect(py, maxY, wasm_f32x4_lt(py, maxY)), zero, wasm_f32x4_gt(py, zero));
+    const v128_t x0 = wasm_i32x4_trunc_sat_f32x4(x), y0 = wasm_i32x4_trunc_sat_f32x4(y);
+    const v128_t fx = wasm_f32x4_sub(x, wasm_f32x4_convert_i32x4(x0)), fy = wasm_f32x4_sub(y, wasm_f32x4_convert_i32x4(y0));
+    const v128_t dx = wasm_v128_and(wasm_i32x4_lt(x0, lastX), one);  // x1 = x0 + 1 inside the frame, else x0
+    const v128_t r0 = wasm_i32x4_mul(y0, w);
+    const v128_t r1 = wasm_i32x4_add(r0, wasm_v128_and(wasm_i32x4_lt(y0, lastY), w));
+    const v128_t i00 = wasm_i32x4_add(r0, x0), i10 = wasm_i32x4_add(r1, x0);
+    const v128_t i01 = wasm_i32x4_add(i00, dx), i11 = wasm_i32x4_add(i10, dx);
+    auto gather = [rgba](v128_t idx) {
+      uint32_t q[4];
+      std::memcpy(&q[0], rgba + size_t(uint32_t(wasm_i32x4_extract_lane(idx, 0))) * 4, 4);
+      std::memcpy(&q[1], rgba + size_t(uint32_t(wasm_i32x4_extract_lane(idx, 1))) * 4, 4);
+      std::memcpy(&q[2], rgba + size_t(uint32_t(wasm_i32x4_extract_lane(idx, 2))) * 4, 4);
+      std::memcpy(&q[3], rgba + size_t(uint32_t(wasm_i32x4_extract_lane(idx, 3))) * 4, 4);
+      return wasm_v128_load(q);
+    };
+    const v128_t q00 = gather(i00), q01 = gather(i01), q10 = gather(i10), q11 = gather(i11);
+    v128_t packed = wasm_i32x4_splat(0);
+    for (int c = 0; c < 3; ++c) {
+      auto chan = [&](v128_t q) { return wasm_f32x4_convert_i32x4(wasm_v128_and(wasm_u32x4_shr(q, 8 * c), byte)); };
+      const v128_t p00 = chan(q00), p01 = chan(q01), p10 = chan(q10), p11 = chan(q11);
+      const v128_t top = wasm_f32x4_add(p00, wasm_f32x4_mul(fx, wasm_f32x4_sub(p01, p00)));
+      const v128_t bot = wasm_f32x4_add(p10, wasm_f32x4_mul(fx, wasm_f32x4_sub(p11, p10)));
+      const v128_t val = wasm_f32x4_add(wasm_f32x4_add(top, wasm_f32x4_mul(fy, wasm_f32x4_sub(bot, top))), half);
+      packed = wasm_v128_or(packed, wasm_i32x4_shl(wasm_i32x4_trunc_sat_f32x4(val), 8 * c));  // in [0, 255.5]
     }
-    for (int u = full; u < size; ++u) {
-      const Tap t = tapAt(s, u, v, width, height, 4);
-      uint8_t* o = row + size_t(u) * 3;
-      for (int c = 0; c < 3; ++c) o[c] = blend(rgba + c, t);
-    }
+    const v128_t rgb = wasm_i8x16_swizzle(packed, pack);
+    uint8_t* o = row + size_t(u) * 3;
+    wasm_v128_store64_lane(o, rgb, 0);
+    wasm_v128_store32_lane(o + 8, rgb, 2);
   }
-}
-#else
-void cropRgba(const uint8_t* rgba, int width, int height, const Similarity& s, int size, uint8_t* out) {
-  for (int v = 0; v < size; ++v) {
-    for (int u = 0; u < size; ++u) {
-      const Tap t = tapAt(s, u, v, width, height, 4);
-      uint8_t* o = out + (size_t(v) * size + u) * 3;
-      for (int c = 0; c < 3; ++c) o[c] = blend(rgba + c, t);
-    }
-  }
+  return full;
 }
 #endif
+
+// RGBA -> RGB: WASM SIMD does most of each row, the scalar pixel the rest (all of it elsewhere).
+void cropRgba(const uint8_t* rgba, int width, int height, const Similarity& s, int size, uint8_t* out) {
+  for (int v = 0; v < size; ++v) {
+    uint8_t* row = out + size_t(v) * size * 3;
+#if defined(__wasm_simd128__) && !defined(AUMOTION_SCALAR)
+    int u = cropRgbaRowSimd(rgba, width, height, s, size, v, row);
+#else
+    int u = 0;
+#endif
+    for (; u < size; ++u) {
+      const Tap t = tapAt(s, u, v, width, height, 4);
+      uint8_t* o = row + size_t(u) * 3;
+      for (int c = 0; c < 3; ++c) o[c] = blend(rgba + c, t);
+    }
+  }
+}
 
 // Gray frames: the one channel in all three of R, G, B.
 void cropGray(const uint8_t* gray, int width, int height, const Similarity& s, int size, uint8_t* out) {
