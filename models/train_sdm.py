@@ -28,6 +28,11 @@ from landmarks import load_set, mirrored, nme_outer_eye  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 PATCH_SIZES = [0.50, 0.38, 0.30, 0.24, 0.19]  # canonical units: outer-eye distance = 1
 RANK = 48
+# Stage k is fitted only on the samples still within FIT_MAX_NME[k] of their face: starts that a stage
+# before did not bring near it (a wrong detector roll or box) would pull the later, fine stages' least
+# squares toward corrections that neither converge them nor help the rest (None: all samples).
+FIT_MAX_NME = (None, 0.25, 0.15, 0.10, 0.10)
+INIT_PATTERN = ("haar", "detector", "detector", "track", "track")  # kinds of training starts, see sample_inits
 MAGIC, VERSION = b"AUSD", 1
 
 
@@ -85,20 +90,88 @@ def place_in_box(mean, box, prior):
     return apply_sim(np.array([sc * w, 0, x + w * (0.5 + dx), y + w * dy + h / 2], np.float32), mean)
 
 
-def sample_inits(mean, gt, rng, count, box_noise):
-    """Initial shapes like the detector (upright, noisy box) or the tracker (previous similarity)."""
+def sample_inits(mean, gt, rng, count, box_noise, starts=(), start_pool=(), pattern=INIT_PATTERN):
+    """Initial shapes as run time makes them, the i-th of the kind pattern[i % len(pattern)]: "haar",
+    upright in a noisy box (box_noise = its centre and log-scale spread); "detector", at the face
+    detector's acquisition starts (`starts`: this face's own, relative to it; else any face's from
+    `start_pool`; see detector_start_pool); "track", at the previous frame's similarity."""
     a, b, tx, ty = similarity(mean, gt)
     s, theta = math.hypot(a, b), math.atan2(b, a)
     out = []
     for i in range(count):
-        tracking = i % 5 >= 3
-        if tracking:
+        kind = pattern[i % len(pattern)]
+        if kind == "track":
             th, sc, sd = theta + rng.normal(0, math.radians(4)), s * math.exp(rng.normal(0, 0.04)), 0.04 * s
-        else:
+        elif kind == "haar" or not len(start_pool):
             th, sc, sd = 0.0, s * math.exp(rng.normal(0, box_noise[1])), box_noise[0] * s
+        else:
+            pool = starts if len(starts) and rng.random() < 0.5 else start_pool
+            rel_s, rel_t = pool[rng.integers(len(pool))]
+            # a little jitter, so a face's few measured starts are not learned as points
+            turn = rng.normal(0, math.radians(3))
+            rel_s *= complex(math.cos(turn), math.sin(turn)) * math.exp(rng.normal(0, 0.03))
+            rel_t += complex(*rng.normal(0, 0.03, 2))
+            g, t = complex(a, b), complex(tx, ty)
+            out.append(apply_sim(sim_of(g * rel_s, g * rel_t + t), mean))
+            continue
         sim = np.array([sc * math.cos(th), sc * math.sin(th), tx + rng.normal(0, sd), ty + rng.normal(0, sd)], np.float32)
         out.append(apply_sim(sim, mean))
     return out
+
+
+def sim_of(scale_rot, shift):
+    """(a, b, tx, ty) of z -> scale_rot * z + shift, points as complex numbers."""
+    return np.array([scale_rot.real, scale_rot.imag, shift.real, shift.imag], np.float32)
+
+
+def relative_start(mean, gt, start):
+    """The start's similarity relative to the face's own (z -> rel_s * z + rel_t in the mean shape's
+    frame, outer-eye distance 1): independent of where the face is, how large and how rolled."""
+    ga, gb, gx, gy = similarity(mean, gt)
+    sa, sb, sx, sy = similarity(mean, start)
+    g = complex(ga, gb)
+    return complex(sa, sb) / g, (complex(sx, sy) - complex(gx, gy)) / g
+
+
+def mirrored_start(rel):
+    """The same start for the mirrored face (x -> -x in the mean shape's frame)."""
+    return rel[0].conjugate(), -rel[1].conjugate()
+
+
+def detector_start_pool(rgbs, shapes, mean, prior, rng, max_roll=math.radians(40), max_log_scale=0.4, max_shift=0.6):
+    """Where the face detector's first three acquisition starts (refined, unrefined, axis-aligned:
+    detector_runtime.acquire_starts; the roll sweep's deliberately rolled ones are left out) lie
+    relative to each training face, photographed as is and rolled by a random angle up to 50 deg.
+    An SDM trained only on upright starts in a slightly noisy box failed the acquire gate on rolled,
+    profile and dark faces that it fits from their true box and roll (NME 3-6 %): the detector's box
+    is ~0.2 outer-eye distances off (sd) and its roll up to 60 deg on rolled faces. Starts beyond
+    max_roll / max_log_scale / max_shift are left out: no stage corrects them, the sweep does."""
+    from common import rolled_copy
+    from detector_runtime import OnnxDetector, acquire_starts
+    detector = OnnxDetector(ROOT / "models" / "face_detector.onnx")
+    per_face = []
+    for rgb, gt in zip(rgbs, shapes):
+        found = []
+        for ang in (0.0, rng.uniform(-50, 50)):
+            img, pts = rolled_copy(rgb, gt, ang) if ang else (rgb, gt)
+            x0, y0 = pts.min(0)
+            x1, y1 = pts.max(0)
+            for upright, roll in acquire_starts(detector(np.ascontiguousarray(img)))[:3]:
+                start = rolled_start(mean, np.array(upright, np.float32), roll, prior)
+                cx, cy = start.mean(0)
+                if not (x0 <= cx <= x1 and y0 <= cy <= y1):
+                    continue  # another face in the photo
+                rel_s, rel_t = relative_start(mean, pts, start)
+                if abs(math.atan2(rel_s.imag, rel_s.real)) < max_roll and abs(math.log(abs(rel_s))) < max_log_scale \
+                        and abs(rel_t) < max_shift:
+                    found.append((rel_s, rel_t))
+        per_face.append(found)
+    pooled = [r for f in per_face for r in f]
+    rolls = np.degrees([math.atan2(r[0].imag, r[0].real) for r in pooled])
+    stats = {"starts": len(pooled), "faces_with_starts": sum(bool(f) for f in per_face),
+             "roll_error_sd_deg": float(rolls.std()), "log_scale_sd": float(np.std([math.log(abs(r[0])) for r in pooled])),
+             "shift_sd": float(np.sqrt(np.mean([abs(r[1]) ** 2 for r in pooled]) / 2))}
+    return per_face, pooled, stats
 
 
 def stage_features(samples, shapes, mean, patch):
@@ -379,6 +452,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default=str(ROOT / "models" / "sdm68.bin"))
     ap.add_argument("--inits", type=int, default=10, help="initial shapes per face (and per mirror); 10 shipped")
+    ap.add_argument("--init-pattern", default=",".join(INIT_PATTERN), help="kinds of the starts in turn (haar, detector, track)")
     ap.add_argument("--limit", type=int, default=None, help="use only the first N training faces (debug)")
     ap.add_argument("--metrics", default=str(ROOT / "models" / "sdm68.metrics.json"))
     ap.add_argument("--seed", type=int, default=1)
@@ -403,10 +477,19 @@ def main():
     box_noise = (max(0.06, float(det_noise[0])), max(0.06, float(det_noise[1])))
     print("box noise (centre, log-scale):", box_noise, "detector:", det_stats, flush=True)
 
+    pattern = tuple(args.init_pattern.split(","))
+    if pattern[0] != "haar" or not set(pattern) <= {"haar", "detector", "track"}:
+        raise SystemExit(f"--init-pattern {args.init_pattern}: kinds are haar, detector, track, haar first "
+                         "(the confidence head's positives are the first kind)")
+    face_starts, start_pool, start_stats = detector_start_pool(rgbs, shapes, mean, gt_prior, rng)
+    start_pool += [mirrored_start(r) for r in start_pool]
+    print("detector starts:", start_stats, flush=True)
+
     samples, gts, cur, image_ids = [], [], [], []
     for idx, (g, s) in enumerate(zip(grays, shapes)):
-        for img, gt in ((g, s), mirrored(g, s)):
-            for init in sample_inits(mean, gt, rng, args.inits, box_noise):
+        own = face_starts[idx]
+        for img, gt, starts in ((g, s, own), (*mirrored(g, s), [mirrored_start(r) for r in own])):
+            for init in sample_inits(mean, gt, rng, args.inits, box_noise, starts, start_pool, pattern):
                 samples.append(img)
                 gts.append(gt)
                 cur.append(init)
@@ -420,8 +503,11 @@ def main():
         ts = time.time()
         X = stage_features(list(zip(samples, cur)), gts, mean, patch)
         Y = canonical_targets(mean, cur, gts)
-        W, bias, (ho_err, alpha) = ridge(X, Y, holdout)
-        P, offset, row_scale, q = reduce_and_quantise(W, bias, Y, RANK)
+        fit = np.ones(len(cur), bool)
+        if FIT_MAX_NME[k] is not None:
+            fit = np.array([nme_outer_eye(c, g) for c, g in zip(cur, gts)]) <= FIT_MAX_NME[k]
+        W, bias, (ho_err, alpha) = ridge(X[fit], Y[fit], holdout[fit]) if not fit.all() else ridge(X, Y, holdout)
+        P, offset, row_scale, q = reduce_and_quantise(W, bias, Y[fit], RANK)
         stages.append({"patch": patch, "basis": P, "offset": offset, "row_scale": row_scale, "q": q})
         pred = (X @ (q.astype(np.float32) * row_scale[:, None]).T + offset) @ P.T
         for i in range(len(cur)):
@@ -431,7 +517,7 @@ def main():
         train_nme = np.mean([nme_outer_eye(c, g) for c, g in zip(cur, gts)])
         model = native.Model(serialise(mean, [gt_prior, det_prior], stages, NO_CONF))
         val, _, _ = evaluate(model, vgrays, vshapes, vinits)
-        print(f"stage {k}: patch {patch} alpha {alpha} holdout-mse {ho_err:.5f} train NME {train_nme:.4f} "
+        print(f"stage {k}: fitted on {fit.mean():.3f} of the samples, patch {patch} alpha {alpha} holdout-mse {ho_err:.5f} train NME {train_nme:.4f} "
               f"val NME {val['nme_mean']:.4f} fail {val['failure_rate_10pct']:.3f} ({time.time() - ts:.0f}s)", flush=True)
         del X
 
@@ -441,8 +527,8 @@ def main():
     data = serialise(mean, [gt_prior, det_prior], stages, conf)
     Path(args.out).write_bytes(data)
     metrics = evaluate_all(native.Model(data), mean, vgrays, vshapes, gt_prior, det_prior)
-    metrics.update({"train_faces": len(grays), "samples": len(samples), "patch_sizes": PATCH_SIZES, "rank": RANK,
-                    "detector_on_train": det_stats, "confidence_training": conf_counts, "bytes": len(data),
+    metrics.update({"train_faces": len(grays), "samples": len(samples), "patch_sizes": PATCH_SIZES, "rank": RANK, "fit_max_nme": FIT_MAX_NME, "init_pattern": pattern, "inits": args.inits,
+                    "detector_on_train": det_stats, "cnn_detector_starts": start_stats, "confidence_training": conf_counts, "bytes": len(data),
                     "train_seconds": round(time.time() - t0)})
     Path(args.metrics).write_text(json.dumps(metrics, indent=2) + "\n")
     print(json.dumps(metrics, indent=2))

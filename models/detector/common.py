@@ -1,5 +1,6 @@
 """Shared paths, set listing and splits for the detector scripts (models/detector/*.py)."""
 import hashlib
+import math
 from pathlib import Path
 
 import cv2
@@ -77,3 +78,15 @@ def tight_crop(rgb, pts):
     H, W = rgb.shape[:2]
     a, b, c, d = max(0, a), max(0, b), min(W, c), min(H, d)
     return rgb[b:d, a:c].copy(), pts - np.array([a, b], np.float32)
+
+
+def rolled_copy(rgb, pts, degrees):
+    """The photo rolled by `degrees` (OpenCV's sense: counter-clockwise on screen) about its centre, on a
+    square canvas that keeps every pixel (the rest filled with the photo's mean colour), and its points."""
+    h, w = rgb.shape[:2]
+    side = int(math.ceil(max(h, w) * 1.42))
+    M = cv2.getRotationMatrix2D((w / 2, h / 2), degrees, 1.0)
+    M[:, 2] += [(side - w) / 2, (side - h) / 2]
+    fill = [int(v) for v in rgb.reshape(-1, 3).mean(0)]
+    img = cv2.warpAffine(rgb, M, (side, side), flags=cv2.INTER_LINEAR, borderValue=fill)
+    return img, (pts @ M[:, :2].T + M[:, 2]).astype(np.float32)

@@ -39,7 +39,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE.parent / "tools"))
-from common import CACHE, ROOT, SHARED, read_rgb, tight_crop  # noqa: E402
+from common import CACHE, ROOT, SHARED, read_rgb, rolled_copy, tight_crop  # noqa: E402
 from detector_runtime import OnnxDetector, acquire_starts_owned  # noqa: E402
 from mp68 import mp_to_68, pick_face  # noqa: E402
 
@@ -138,14 +138,8 @@ def build_sets(names):
         elif name == "lm_val_rot":
             for k, it in enumerate(val):
                 ang = [30, -30, 45, -45][k % 4]
-                h, w = it["rgb"].shape[:2]
-                side = int(math.ceil(max(h, w) * 1.42))
-                M = cv2.getRotationMatrix2D((w / 2, h / 2), ang, 1.0)
-                M[:, 2] += [(side - w) / 2, (side - h) / 2]
-                mean = [int(v) for v in it["rgb"].reshape(-1, 3).mean(0)]
-                img = cv2.warpAffine(it["rgb"], M, (side, side), flags=cv2.INTER_LINEAR, borderValue=mean)
-                p = it["pts68"] @ M[:, :2].T + M[:, 2]
-                items.append(dict(rgb=img, pts=[p.astype(np.float32)], roll=ang))
+                img, p = rolled_copy(it["rgb"], it["pts68"], ang)
+                items.append(dict(rgb=img, pts=[p], roll=ang))
         elif name in ("expr", "utk", "video"):
             lab = [it for it in load_labels(name) if it["split"] == "eval"]
             cache = {}
@@ -199,7 +193,7 @@ class SdmGate:
 
     def fit(self, gray, box, prior=0, roll=0.0, upright=None, refits=0):
         """SDM fit from a box, then `refits` more fits, each from the last fit's similarity
-        (FaceTracker::acquire always does 2: what the pipeline runs for our detections)."""
+        (FaceTracker::acquireFrom always does 2, for our detections and Haar's alike)."""
         shape, conf, _ = self.acquire_fit(self.model, self.mean, gray, self.init(box, prior, roll, upright), refits)
         return shape, conf
 
@@ -286,6 +280,7 @@ def main():
                     continue   # MediaPipe's own landmarker decides; no SDM gate
                 # SDM gate: ours as FaceTracker.acquire tries acquire_starts() (a detection is accepted when
                 # one of its starts passes); Haar as process() fits each box with the detector prior
+                # (both with FaceTracker::acquireFrom's refits)
                 gated = []
                 tries = [(up, roll, i) for (up, roll), i in zip(starts, owner)] if meth == "ours" else [(b, 0.0, i) for i, (b, _, _) in enumerate(dl)]
                 done = set()
@@ -295,7 +290,7 @@ def main():
                     if meth == "ours":
                         shape, conf = gate.fit(gray, b, prior=0, roll=roll, upright=b, refits=2)
                     else:
-                        shape, conf = gate.fit(gray, b, prior=1)
+                        shape, conf = gate.fit(gray, b, prior=1, refits=2)
                     cx, cy = shape[:, 0].mean(), shape[:, 1].mean()
                     eye = np.linalg.norm(shape[45] - shape[36])
                     if conf >= gate.threshold and 0 <= cx < W and 0 <= cy < H and eye >= 10:
@@ -310,7 +305,7 @@ def main():
                         cand = [(b, r, u) for b, r, u in dl if hits(b, g)]
                         if cand:
                             b, r, u = max(cand, key=lambda br: iou(br[0], g))
-                            shape, _ = gate.fit(gray, b, prior=0 if meth == "ours" else 1, roll=r, upright=u, refits=2 if meth == "ours" else 0)
+                            shape, _ = gate.fit(gray, b, prior=0 if meth == "ours" else 1, roll=r, upright=u, refits=2)
                             a["nme"].append(nme(shape, gt_pts))
             # MediaPipe NME (its mesh mapped to 68 points) where hand labels exist
             if mp is not None and name.startswith("lm_val"):

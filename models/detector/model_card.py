@@ -108,7 +108,7 @@ def main():
           "Truth: the 68-landmark box (hand labels on landmarks/val; elsewhere MediaPipe's mesh mapped to 68 points). "
           "A hit: IoU ≥ 0.3, or centre inside the box with size ratio 0.5–2 (Haar's box is not the landmark box). "
           "**Gated** = the tracker's rule: a detection counts only if the SDM fit from it passes the acquire "
-          f"threshold ({m['sdm_acquire_threshold']:.2f}); ours with the acquire refits, Haar as `process()` does. "
+          f"threshold ({m['sdm_acquire_threshold']:.2f}); both with the acquire refits (`FaceTracker::acquireFrom`: a fit and two more from its similarity). "
           "MediaPipe = its own detector + landmarker (`detect()` in IMAGE mode, 4 faces), not gated. "
           "FP/image: detections that hit no face. NME: outer-eye-normalised 68-point error of the SDM fit from each "
           "detector's box (MediaPipe: its mesh mapped to 68 points), on faces it found.", "",
@@ -155,19 +155,8 @@ def main():
               f"in Chromium with 1 thread: {'met' if worst <= 3 else 'met only in the least-disturbed runs (p10)' if best <= 3 else 'not met'}."]
     L.append("")
     L += ["## Limitations and what is left",
-          "- **Recall after the SDM gate is below MediaPipe's** on most landmarks/val variants (table above): the "
-          "detector itself finds 99–100 % of the faces (raw recall), but the SDM fit from its box fails the acquire "
-          "threshold on some — most on rolled (±30/45°), profile and dark faces, where the SDM (trained on upright "
-          "starts) is the weak part. MediaPipe's own landmarker does not have that gate. The SDM's confidence head "
-          "now learns dim frames and this detector's own proposals, acquisition refits every start twice and sweeps "
-          "the roll (models/MODEL_CARD_sdm68.md): gated recall on the rolled copies rose from 0.879 to 0.929, on "
-          "the dark ones from 0.924 to 0.960, on the tight dark ones from 0.946 to 0.973. Next: train the SDM's "
-          "stages on starts drawn from this detector's boxes and rolls (rolled and profile faces), or a "
-          "landmark-refinement CNN.",
-          "- The Haar cascade still scores higher after the gate on plain landmarks/val crops (by ≤ 1 point) and on "
-          "profile faces (97.5 vs 92.5 %, 40 faces), but misses tight, rolled, small and most ≤192 px crops and costs "
-          "35–65 ms a frame here (table above); the pipeline no longer runs it for RGBA frames. It stays for gray "
-          "frames and `detector: false`. A fallback to it after failed CNN acquisitions is not implemented.",
+          gated_shortfall(m),
+          haar_comparison(m),
           "- Face-free photos of bodies (the 41 windows of the face-api demo photos in the test): the raw detector "
           "fires on skin, arms and a wristwatch (about 2 raw detections a frame at the 0.25 threshold); with the "
           f"{R.ACQUIRE_MIN_SCORE} acquisition floor and the SDM gate none is acquired (tests/face-detector.test.js), "
@@ -200,6 +189,53 @@ def main():
           "rebuild the shipped weights; a byte-identical rebuild was not re-checked (one run takes ~30 min).", ""]
     (ROOT / "models" / "MODEL_CARD_detector.md").write_text("\n".join(L) + "\n")
     print("wrote models/MODEL_CARD_detector.md")
+
+
+# Our gated recall per set before the SDM's stages were trained on this detector's starts (commit cb8fd01's
+# models/face_detector.metrics.json), for the card's before/after sentence.
+GATED_BEFORE_SDM_STARTS = {"lm_val": 0.9911, "lm_val_tight": 0.9866, "lm_val640": 0.9866, "lm_val_small": 0.9866,
+                           "lm_val_rot": 0.9509, "lm_val_dark": 0.9643, "lm_val_tight_dark": 0.9777, "lm_val_yaw": 0.95,
+                           "expr": 0.9679, "utk": 0.99, "video": 0.997}
+
+
+def gated_shortfall(m):
+    """The limitations bullet on recall after the SDM gate, from the measured sets."""
+    short = [(k, r["ours"]["recall_sdm_gated"] - r["mediapipe"]["recall"]) for k, r in m["sets"].items()
+             if "recall_sdm_gated" in r.get("ours", {}) and "recall" in r.get("mediapipe", {})]
+    short = [(k, d) for k, d in short if d < -1e-9]
+    if not short:
+        return "- Recall after the SDM gate is at least MediaPipe's on every set above."
+    raw = min(m["sets"][k]["ours"]["recall"] for k, _ in short)
+    return ("- **Recall after the SDM gate is below MediaPipe's** on " + ", ".join(f"{k} ({100 * d:+.1f} points)" for k, d in short)
+            + f": the detector itself finds {100 * raw:.1f}–100 % of those faces (raw recall), but the SDM fit from its "
+            "starts fails the acquire threshold on some. MediaPipe's own landmarker has no such gate. Since the SDM's "
+            "stages were trained on this detector's own starts (models/MODEL_CARD_sdm68.md; before, upright starts in a "
+            "box as noisy as Haar's), gated recall " + before_after(m) + ". What is left (face by face, "
+            "`evaluate_detector.SdmGate`): on faces/expressions and faces/utkface most misses are fits 5–15 % off the "
+            "teacher's points scored under the threshold; on the rolled copies, starts whose roll is 30–60° off. "
+            "Next: a landmark-refinement CNN, or SDM training data beyond 300-W (small, tight, expressive faces).")
+
+
+def before_after(m):
+    """'rose on A from x to y %, ...; fell on B from ...' against GATED_BEFORE_SDM_STARTS."""
+    moved = {"rose": [], "fell": []}
+    for k, r in m["sets"].items():
+        now, was = r.get("ours", {}).get("recall_sdm_gated"), GATED_BEFORE_SDM_STARTS.get(k)
+        if now is not None and was is not None and abs(now - was) >= 5e-4:  # the constants are rounded
+            moved["rose" if now > was else "fell"].append(f"{k} {100 * was:.1f} → {100 * now:.1f} %")
+    return "; ".join(f"{how} on " + ", ".join(v) for how, v in moved.items() if v) or "did not move"
+
+
+def haar_comparison(m):
+    """The limitations bullet on the Haar cascade, from the measured sets."""
+    better = [(k, r["haar"]["recall_sdm_gated"] - r["ours"]["recall_sdm_gated"]) for k, r in m["sets"].items()
+              if "recall_sdm_gated" in r.get("haar", {}) and "recall_sdm_gated" in r.get("ours", {})]
+    better = [(k, d) for k, d in better if d > 1e-9]
+    where = ("still scores higher after the gate on " + ", ".join(f"{k} (+{100 * d:.1f} points)" for k, d in better)
+             if better else "scores no higher than ours after the gate on any set")
+    return (f"- The Haar cascade {where}; it misses tight, rolled, small and most ≤192 px crops and costs 35–65 ms a "
+            "frame here (table above), so the pipeline no longer runs it for RGBA frames. It stays for gray frames and "
+            "`detector: false`. A fallback to it after failed CNN acquisitions is not implemented.")
 
 
 if __name__ == "__main__":

@@ -59,18 +59,29 @@ const FrameResult& FaceTracker::process(const GrayView& frame) {
   return result_;
 }
 
-// Fits every detection (largest/strongest first) and keeps the first that passes the threshold.
+// Fits every Haar detection (largest/strongest first) and keeps the first that passes the threshold.
 bool FaceTracker::detectAndFit(const GrayView& frame) {
   detector_.detect(frame, options_.detect, boxes_);
   for (const FaceBox& fb : boxes_) {
-    Shape68 shape = fitter_.initialFromBox(Box{fb.x, fb.y, fb.w, fb.h}, sdm_.detectorBoxPrior());
-    const float conf = fitter_.fit(pyramid_, shape);
-    if (conf >= acquireThreshold() && plausible(shape, frame)) {
-      finish(frame, shape, conf, TrackMode::Detected);
-      return true;
-    }
+    if (acquireFrom(frame, fitter_.initialFromBox(Box{fb.x, fb.y, fb.w, fb.h}, sdm_.detectorBoxPrior()))) return true;
   }
   return false;
+}
+
+// One acquisition start, the same for both detectors: a fit, then two more, each started from the
+// last fit's similarity (as a tracked frame is), so a start box that is a little off converges in
+// the second or third pass. Always both, not only below the threshold: a first fit can pass it while
+// still off (mostly on dim, noisy frames), and on a photo there is no next frame to correct it
+// (landmarks/val: mean NME 3.9 % -> 3.5 %). True (and tracking) when the last fit passes.
+bool FaceTracker::acquireFrom(const GrayView& frame, Shape68 shape) {
+  float conf = fitter_.fit(pyramid_, shape);
+  for (int k = 0; k < kAcquireRefits; ++k) {
+    shape = fitter_.initialFromShape(shape);
+    conf = fitter_.fit(pyramid_, shape);
+  }
+  if (!(conf >= acquireThreshold() && plausible(shape, frame))) return false;
+  finish(frame, shape, conf, TrackMode::Detected);
+  return true;
 }
 
 const FrameResult& FaceTracker::fitBox(const GrayView& frame, const Box& box, bool detectorPrior) {
@@ -133,20 +144,7 @@ const FrameResult& FaceTracker::acquire(const GrayView& frame, const Box* boxes,
   pyramid_.build(frame);
   tracking_ = false;
   for (int i = 0; i < count; ++i) {
-    Shape68 shape = initialFromRolledBox(boxes[i], rolls ? rolls[i] : 0.0f);
-    float conf = fitter_.fit(pyramid_, shape);
-    // Two more fits, each started from the last fit's similarity (as a tracked frame is): a start
-    // box that is a little off converges in the second or third pass. Always both, not only below
-    // the threshold: a first fit can pass it while still off (mostly on dim, noisy frames), and on
-    // a photo there is no next frame to correct it (landmarks/val: mean NME 3.9 % -> 3.5 %).
-    for (int k = 0; k < kAcquireRefits; ++k) {
-      shape = fitter_.initialFromShape(shape);
-      conf = fitter_.fit(pyramid_, shape);
-    }
-    if (conf >= acquireThreshold() && plausible(shape, frame)) {
-      finish(frame, shape, conf, TrackMode::Detected);
-      return result_;
-    }
+    if (acquireFrom(frame, initialFromRolledBox(boxes[i], rolls ? rolls[i] : 0.0f))) return result_;
   }
   result_ = FrameResult{};
   return result_;

@@ -69,12 +69,13 @@ class FaceTracker {
   const FrameResult& result() const { return result_; }
 
  private:
-  static constexpr int kAcquireRefits = 2;  // fits after the first, per start, in acquire()
+  static constexpr int kAcquireRefits = 2;  // fits after the first, per start, in acquireFrom()
   float acquireThreshold() const;
   float keepThreshold() const;
   bool plausible(const Shape68& shape, const GrayView& frame) const;
   bool trackPrevious(const GrayView& frame);
   bool detectAndFit(const GrayView& frame);
+  bool acquireFrom(const GrayView& frame, Shape68 start);
   Shape68 initialFromRolledBox(const Box& box, float roll) const;
   void finish(const GrayView& frame, const Shape68& shape, float confidence, TrackMode mode);
   void solvePose(const GrayView& frame);
