@@ -119,6 +119,13 @@ def sample_inits(mean, gt, rng, count, box_noise, starts=(), start_pool=(), patt
     return out
 
 
+def centred_in(shape, face):
+    """Whether the shape's centroid lies in the labelled face's landmark box (so it is that face's start
+    or fit, not another face's in the photo)."""
+    (x0, y0), (x1, y1), (cx, cy) = face.min(0), face.max(0), shape.mean(0)
+    return bool(x0 <= cx <= x1 and y0 <= cy <= y1)
+
+
 def sim_of(scale_rot, shift):
     """(a, b, tx, ty) of z -> scale_rot * z + shift, points as complex numbers."""
     return np.array([scale_rot.real, scale_rot.imag, shift.real, shift.imag], np.float32)
@@ -154,12 +161,9 @@ def detector_start_pool(rgbs, shapes, mean, prior, rng, max_roll=math.radians(40
         found = []
         for ang in (0.0, rng.uniform(-50, 50)):
             img, pts = rolled_copy(rgb, gt, ang) if ang else (rgb, gt)
-            x0, y0 = pts.min(0)
-            x1, y1 = pts.max(0)
             for upright, roll in acquire_starts(detector(np.ascontiguousarray(img)))[:3]:
                 start = rolled_start(mean, np.array(upright, np.float32), roll, prior)
-                cx, cy = start.mean(0)
-                if not (x0 <= cx <= x1 and y0 <= cy <= y1):
+                if not centred_in(start, pts):
                     continue  # another face in the photo
                 rel_s, rel_t = relative_start(mean, pts, start)
                 if abs(math.atan2(rel_s.imag, rel_s.real)) < max_roll and abs(math.log(abs(rel_s))) < max_log_scale \
@@ -296,7 +300,7 @@ def dim_webcam(img, rng):
     return np.ascontiguousarray(cv2.imdecode(enc, cv2.IMREAD_UNCHANGED))
 
 
-ACQUIRE_REFITS = 2  # FaceTracker::acquire: two more fits after the first, each from the last fit's similarity
+ACQUIRE_REFITS = 2  # FaceTracker::acquireFrom: two more fits after the first, each from the last fit's similarity
 
 
 def rolled_start(mean, upright, roll, prior):
@@ -325,13 +329,10 @@ def detector_fits(detector, model, mean, prior, rgb, gt):
     does: (gray, start of the last fit, NME, whether the fit's centre lies inside the labelled face)."""
     from detector_runtime import acquire_starts
     gray = np.ascontiguousarray(native.rgb_to_gray(np.ascontiguousarray(rgb)))
-    x0, y0 = gt.min(0)
-    x1, y1 = gt.max(0)
     out = []
     for upright, roll in acquire_starts(detector(rgb)):
         pred, _, init = acquire_fit(model, mean, gray, rolled_start(mean, np.array(upright, np.float32), roll, prior))
-        cx, cy = pred.mean(0)
-        out.append((gray, init, nme_outer_eye(pred, gt), bool(x0 <= cx <= x1 and y0 <= cy <= y1)))
+        out.append((gray, init, nme_outer_eye(pred, gt), centred_in(pred, gt)))
     return out
 
 
@@ -499,13 +500,12 @@ def main():
 
     stages = []
     vinits = [place_in_box(mean, box_of(s), gt_prior) for s in vshapes]
+    sample_nme = np.array([nme_outer_eye(c, g) for c, g in zip(cur, gts)])  # of the starts, then after each stage
     for k, patch in enumerate(PATCH_SIZES):
         ts = time.time()
         X = stage_features(list(zip(samples, cur)), gts, mean, patch)
         Y = canonical_targets(mean, cur, gts)
-        fit = np.ones(len(cur), bool)
-        if FIT_MAX_NME[k] is not None:
-            fit = np.array([nme_outer_eye(c, g) for c, g in zip(cur, gts)]) <= FIT_MAX_NME[k]
+        fit = sample_nme <= FIT_MAX_NME[k] if FIT_MAX_NME[k] is not None else np.ones(len(cur), bool)
         W, bias, (ho_err, alpha) = ridge(X[fit], Y[fit], holdout[fit]) if not fit.all() else ridge(X, Y, holdout)
         P, offset, row_scale, q = reduce_and_quantise(W, bias, Y[fit], RANK)
         stages.append({"patch": patch, "basis": P, "offset": offset, "row_scale": row_scale, "q": q})
@@ -514,7 +514,8 @@ def main():
             a, b, _, _ = similarity(mean, cur[i])
             d = pred[i].reshape(68, 2)
             cur[i] = cur[i] + np.stack([a * d[:, 0] - b * d[:, 1], b * d[:, 0] + a * d[:, 1]], 1)
-        train_nme = np.mean([nme_outer_eye(c, g) for c, g in zip(cur, gts)])
+        sample_nme = np.array([nme_outer_eye(c, g) for c, g in zip(cur, gts)])
+        train_nme = sample_nme.mean()
         model = native.Model(serialise(mean, [gt_prior, det_prior], stages, NO_CONF))
         val, _, _ = evaluate(model, vgrays, vshapes, vinits)
         print(f"stage {k}: fitted on {fit.mean():.3f} of the samples, patch {patch} alpha {alpha} holdout-mse {ho_err:.5f} train NME {train_nme:.4f} "

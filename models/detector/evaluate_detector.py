@@ -191,10 +191,10 @@ class SdmGate:
             return self.rolled_start(self.mean, np.array(upright, np.float32), roll, self.priors[prior])
         return self.place(self.mean, np.array(box, np.float32), self.priors[prior])
 
-    def fit(self, gray, box, prior=0, roll=0.0, upright=None, refits=0):
-        """SDM fit from a box, then `refits` more fits, each from the last fit's similarity
-        (FaceTracker::acquireFrom always does 2, for our detections and Haar's alike)."""
-        shape, conf, _ = self.acquire_fit(self.model, self.mean, gray, self.init(box, prior, roll, upright), refits)
+    def fit(self, gray, box, prior=0, roll=0.0, upright=None):
+        """SDM fit from a box and its refits, as FaceTracker::acquireFrom does for our detections and
+        Haar's alike (train_sdm.acquire_fit)."""
+        shape, conf, _ = self.acquire_fit(self.model, self.mean, gray, self.init(box, prior, roll, upright))
         return shape, conf
 
 
@@ -288,9 +288,9 @@ def main():
                     if i in done:
                         continue
                     if meth == "ours":
-                        shape, conf = gate.fit(gray, b, prior=0, roll=roll, upright=b, refits=2)
+                        shape, conf = gate.fit(gray, b, prior=0, roll=roll, upright=b)
                     else:
-                        shape, conf = gate.fit(gray, b, prior=1, refits=2)
+                        shape, conf = gate.fit(gray, b, prior=1)
                     cx, cy = shape[:, 0].mean(), shape[:, 1].mean()
                     eye = np.linalg.norm(shape[45] - shape[36])
                     if conf >= gate.threshold and 0 <= cx < W and 0 <= cy < H and eye >= 10:
@@ -305,7 +305,7 @@ def main():
                         cand = [(b, r, u) for b, r, u in dl if hits(b, g)]
                         if cand:
                             b, r, u = max(cand, key=lambda br: iou(br[0], g))
-                            shape, _ = gate.fit(gray, b, prior=0 if meth == "ours" else 1, roll=r, upright=u, refits=2)
+                            shape, _ = gate.fit(gray, b, prior=0 if meth == "ours" else 1, roll=r, upright=u)
                             a["nme"].append(nme(shape, gt_pts))
             # MediaPipe NME (its mesh mapped to 68 points) where hand labels exist
             if mp is not None and name.startswith("lm_val"):

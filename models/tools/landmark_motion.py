@@ -13,6 +13,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "models" / "au"))
+from landmarks import SHARED  # noqa: E402
 from tracker import Tracker  # noqa: E402
 
 CLIPS = ["pyfeat_testdata--single_face", "liveportrait_driving--d7", "spectre_mead--M024_level_2_surprised_010",
@@ -21,7 +22,7 @@ CLIPS = ["pyfeat_testdata--single_face", "liveportrait_driving--d7", "spectre_me
 
 def motion(model, clip):
     tracker, prev, out = Tracker(sdm=model), None, []
-    cap = cv2.VideoCapture(str(ROOT.parent / "shared" / "data" / "videos" / f"{clip}.mp4"))
+    cap = cv2.VideoCapture(str(SHARED / "videos" / f"{clip}.mp4"))
     while True:
         ok, bgr = cap.read()
         if not ok:
