@@ -12,6 +12,7 @@ import { tmpdir } from 'node:os';
 import { basename, join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { ROOT } from '../helpers/fixtures.js';
+import { decodeArgs } from '../../web/src/node/ffmpegSource.js';
 import { stats } from './stages.js';
 
 /** Why the comparison cannot run here (python3 with mediapipe and opencv), or null. */
@@ -29,8 +30,9 @@ function timed(cmd, argv) {
 }
 
 /**
- * @returns {{ clip: string, frames: number, ours: number, mediapipe: number }[]} whole-process ms,
- *   medians; the first row is the start-up alone: the first clip's first frame as a one-frame video
+ * @returns {{ clip: string, frames: number, ours: number, mediapipe: number, decode: number }[]} whole-process
+ *   ms, medians; the first row is the start-up alone: the first clip's first frame as a one-frame video.
+ *   `decode`: the CLI's ffmpeg decode alone (same arguments, its RGBA thrown away), whole process
  */
 export function measureCliVsMediapipe(clips, { reps = 3 } = {}) {
   const dir = mkdtempSync(join(tmpdir(), 'aumotion-cli-bench-'));
@@ -39,15 +41,18 @@ export function measureCliVsMediapipe(clips, { reps = 3 } = {}) {
     const cut = spawnSync('ffmpeg', ['-v', 'error', '-y', '-i', clips[0], '-frames:v', '1', '-c:v', 'libx264', '-pix_fmt', 'yuv420p', one]);
     if (cut.status !== 0) throw new Error(`ffmpeg: ${cut.stderr}`);
     return [one, ...clips].map((clip) => {
-      const ours = [], theirs = [];
+      const ours = [], theirs = [], decode = [];
       let frames = 0;
       for (let i = 0; i < reps; i++) {
+        const t0 = performance.now();
+        if (spawnSync('ffmpeg', decodeArgs(clip), { stdio: ['ignore', 'ignore', 'ignore'] }).status !== 0) throw new Error(`ffmpeg cannot decode ${clip}`);
+        decode.push(performance.now() - t0);
         ours.push(timed(process.execPath, ['bin/aumotion.js', 'track', clip, '-o', join(dir, 'out.json'), '--jobs', '1']).ms);
         const mp = timed('python3', ['tests/bench/mediapipe_video.py', clip]);
         theirs.push(mp.ms);
         frames = JSON.parse(mp.out).frames;
       }
-      return { clip: clip === one ? `start-up: one frame of ${basename(clips[0])}` : basename(clip), frames, ours: stats(ours).median, mediapipe: stats(theirs).median, startup: clip === one };
+      return { clip: clip === one ? `start-up: one frame of ${basename(clips[0])}` : basename(clip), frames, ours: stats(ours).median, mediapipe: stats(theirs).median, decode: stats(decode).median, startup: clip === one };
     });
   } finally {
     rmSync(dir, { recursive: true, force: true });
@@ -56,8 +61,8 @@ export function measureCliVsMediapipe(clips, { reps = 3 } = {}) {
 
 /** Markdown rows and the all-clips ratio (summed times of the clips, the start-up row aside). */
 export function cliTable(rows) {
-  const L = ['| clip | frames | `aumotion track`, whole process ms | MediaPipe native (Python) ms | ours/MediaPipe |', '|---|---|---|---|---|'];
-  for (const r of rows) L.push(`| ${r.clip} | ${r.frames} | ${r.ours.toFixed(0)} | ${r.mediapipe.toFixed(0)} | ${(r.ours / r.mediapipe).toFixed(2)}× |`);
+  const L = ['| clip | frames | `aumotion track`, whole process ms | MediaPipe native (Python) ms | ours/MediaPipe | ffmpeg decode alone ms |', '|---|---|---|---|---|---|'];
+  for (const r of rows) L.push(`| ${r.clip} | ${r.frames} | ${r.ours.toFixed(0)} | ${r.mediapipe.toFixed(0)} | ${(r.ours / r.mediapipe).toFixed(2)}× | ${r.decode.toFixed(0)} |`);
   const clips = rows.filter((r) => !r.startup);
   const sum = (k) => clips.reduce((s, r) => s + r[k], 0);
   return { lines: L, ratio: sum('ours') / sum('mediapipe') };

@@ -1,8 +1,9 @@
 // Node-only frame source: decodes images and videos to RGBA with the system's ffmpeg/ffprobe.
 // Frames are streamed (one frame of memory at a time), so long videos stay bounded.
-import { spawn, spawnSync } from 'node:child_process';
+import { spawnSync } from 'node:child_process';
+import { Worker } from 'node:worker_threads';
 import { closeSync, openSync, readSync, statSync } from 'node:fs';
-import { AumotionError } from '../aumotionError.js';
+import { AumotionError, fromErrorData } from '../aumotionError.js';
 import { looksLikeMp4, looksLikeText } from '../mediaSniff.js';
 
 
@@ -23,29 +24,6 @@ export function probe(path) {
   return probeResult(path, spawnSync('ffprobe', probeArgs(path), { encoding: 'utf8' }));
 }
 
-/**
- * probe(), without blocking: the CLI starts it while the pipeline loads (WASM compile, models), so
- * the ffprobe process (~0.1-0.2 s) overlaps that instead of adding to it.
- * @returns {Promise<ReturnType<typeof probe>>}
- */
-export function probeAsync(path) {
-  return new Promise((resolve, reject) => {
-    checkFile(path);
-    const proc = spawn('ffprobe', probeArgs(path), { stdio: ['ignore', 'pipe', 'pipe'] });
-    let stdout = '', stderr = '', error = null;
-    proc.stdout.on('data', (d) => { stdout += d; });
-    proc.stderr.on('data', (d) => { if (stderr.length < 16384) stderr += d; });
-    proc.on('error', (err) => { error = err; });
-    proc.on('close', (status) => {
-      try {
-        resolve(probeResult(path, { status, stdout, stderr, error }));
-      } catch (err) {
-        reject(err);
-      }
-    });
-  });
-}
-
 function checkFile(path) {
   let size;
   try {
@@ -56,13 +34,13 @@ function checkFile(path) {
   if (size === 0) throw new AumotionError('EMPTY', `${path}: the file is empty`);
 }
 
-function probeArgs(path) {
+export function probeArgs(path) {
   return ['-v', 'error', '-select_streams', 'v:0', '-show_entries',
     'stream=width,height,avg_frame_rate,r_frame_rate,nb_frames,codec_name:format=duration,format_name', '-of', 'json', path];
 }
 
 /** ffprobe's finished run ({ status, stdout, stderr, error }) -> the stream's facts, or the AumotionError. */
-function probeResult(path, r) {
+export function probeResult(path, r) {
   const missing = missingTool(r.error);
   if (missing) throw missing;
   let info;
@@ -120,71 +98,105 @@ function firstLine(s) {
   return String(s ?? '').trim().split('\n')[0];
 }
 
-/** Frames decoded ahead of the one being processed (bounded memory: this many + 2 frame buffers). */
+/** Frames decoded ahead of the one being processed (bounded memory: this many + 2 frame slots). */
 const READ_AHEAD = 4;
 
+/** The ring's control words (videoReaderWorker.js): frames written, frames given back, no more frames. */
+export const WRITTEN = 0, CONSUMED = 1, ENDED = 2;
+
+/** ffmpeg decoding the first video stream of `path` to raw RGBA on its stdout. */
+export function decodeArgs(path) {
+  return ['-v', 'error', '-nostdin', '-i', path, '-map', '0:v:0', '-vsync', 'passthrough', '-f', 'rawvideo', '-pix_fmt', 'rgba', 'pipe:1'];
+}
+
 /**
- * Async iterator over RGBA frames: { index, time (ms), data (Uint8Array, valid until the next frame is
- * asked for), width, height }. ffmpeg decodes up to READ_AHEAD frames ahead into a small pool of
- * buffers, so it works while the pipeline does: pulled chunk by chunk instead (the pipe holds 64 KB
- * of a 1 MB frame), the main thread waited on it for about a fifth of a clip's time.
- * Throws an AumotionError (TRUNCATED, DECODE) if ffmpeg fails (corrupt data, unsupported codec) before the end.
+ * Opens `path` now: ffprobe and ffmpeg start at once, on a reader thread (videoReaderWorker.js) that
+ * keeps up to READ_AHEAD decoded frames ready while the caller tracks the current one (the CLI opens
+ * its input before the pipeline loads, so both processes start during that).
+ * `info`: probe()'s facts (rejects with its AumotionError). `frames`: iterate once (an async iterator
+ * over { index, time (ms), data (Uint8Array, valid until the next frame is asked for), width, height }),
+ * or close() it. The iteration throws an AumotionError (TRUNCATED, DECODE, NO_FFMPEG) if ffmpeg fails
+ * (corrupt data, unsupported codec) before the end.
+ * @returns {{ info: Promise<ReturnType<typeof probe>>, frames: AsyncIterable<object> & { close: () => Promise<void> } }}
  */
-export async function* decodeFrames(path, info = probe(path)) {
-  const { width, height } = info;
-  const frameBytes = width * height * 4;
-  const proc = spawn('ffmpeg', ['-v', 'error', '-nostdin', '-i', path, '-map', '0:v:0', '-vsync', 'passthrough', '-f', 'rawvideo', '-pix_fmt', 'rgba', 'pipe:1'], { stdio: ['ignore', 'pipe', 'pipe'] });
-  let stderr = '';
-  proc.stderr.on('data', (d) => { if (stderr.length < 16384) stderr += d; });
-  let spawnError = null;
-  proc.on('error', (err) => { spawnError = err; });
-  const exited = new Promise((resolve) => proc.on('close', (code) => resolve(code)));
-  const free = Array.from({ length: READ_AHEAD + 2 }, () => new Uint8Array(frameBytes));
-  const ready = [];
-  let filling = null, filled = 0, ended = false, wake = null;
-  const notify = () => { const w = wake; wake = null; w?.(); };
-  const out = proc.stdout;
-  out.on('data', (chunk) => {
-    for (let off = 0; off < chunk.length;) {
-      // A chunk may hold several small frames: past the pool, a buffer more (freed with the frame).
-      filling ??= free.pop() ?? new Uint8Array(frameBytes);
-      const n = Math.min(frameBytes - filled, chunk.length - off);
-      filling.set(chunk.subarray(off, off + n), filled);
-      filled += n;
-      off += n;
-      if (filled === frameBytes) {
-        ready.push(filling);
-        filling = null;
-        filled = 0;
-      }
-    }
-    if (ready.length >= READ_AHEAD) out.pause(); // ffmpeg waits on the full pipe
-    notify();
-  });
-  out.on('end', () => { ended = true; notify(); });
-  out.on('error', () => { ended = true; notify(); }); // ffmpeg's exit code and stderr say why
-  let index = 0, lent = null;
-  const dt = info.fps > 0 ? 1000 / info.fps : 0;
+export function openVideo(path) {
   try {
-    for (;;) {
-      if (lent) {
-        if (free.length < READ_AHEAD + 2) free.push(lent);
-        lent = null;
-      }
-      if (ready.length < READ_AHEAD && out.isPaused()) out.resume();
-      while (!ready.length && !ended) await new Promise((resolve) => { wake = resolve; });
-      if (!ready.length) break;
-      lent = ready.shift();
-      yield { index, time: index * dt, data: lent, width, height };
-      index++;
-    }
-  } finally {
-    if (proc.exitCode === null) proc.kill('SIGKILL');
+    checkFile(path);
+  } catch (err) {
+    const info = Promise.reject(err);
+    info.catch(() => {});
+    return { info, frames: { async *[Symbol.asyncIterator]() { await info; }, close: async () => {} } };
   }
-  const code = await exited;
+  const worker = new Worker(new URL('./videoReaderWorker.js', import.meta.url), { workerData: { path, slots: READ_AHEAD + 2 } });
+  let ring = null, endMessage = null;
+  const exited = new Promise((resolve) => worker.once('exit', resolve));
+  const ended = new Promise((resolve, reject) => {
+    worker.on('message', (m) => { if (m.type === 'end') resolve(endMessage = m); });
+    worker.once('error', reject);
+    exited.then(() => resolve(endMessage ?? { code: null, stderr: '', spawnError: null }));
+  });
+  ended.catch(() => {});
+  const info = new Promise((resolve, reject) => {
+    worker.on('message', (m) => {
+      if (m.type === 'info') {
+        ring = { control: new Int32Array(m.control), pixels: new Uint8Array(m.pixels) };
+        resolve(m.info);
+      } else if (m.type === 'probeError') reject(fromErrorData(m.error));
+    });
+    worker.once('error', (err) => reject(new AumotionError('DECODE', `${path}: the video reader failed: ${err.message}`)));
+    exited.then(() => reject(new AumotionError('DECODE', `${path}: the video reader stopped`))); // no-op once settled
+  });
+  info.catch(() => {});
+  let started = false;
+  const stop = async () => {
+    worker.postMessage('stop');
+    await exited;
+  };
+  const frames = {
+    async *[Symbol.asyncIterator]() {
+      if (started) throw new AumotionError('BAD_ARGUMENT', 'the frames of an opened video can be read once');
+      started = true;
+      let index = 0;
+      let done = false;
+      try {
+        const facts = await info;
+        const { width, height } = facts;
+        const frameBytes = width * height * 4;
+        const dt = facts.fps > 0 ? 1000 / facts.fps : 0;
+        const { control, pixels } = ring;
+        for (;; index++) {
+          if (index > 0) {
+            Atomics.add(control, CONSUMED, 1); // the last frame's slot goes back to the reader
+            Atomics.notify(control, CONSUMED);
+          }
+          for (let written; (written = Atomics.load(control, WRITTEN)) <= index && !Atomics.load(control, ENDED);) {
+            // `written` read once for the test and the wait, so a frame written in between is not missed;
+            // the timeout only guards against a reader thread that died without a word.
+            const r = Atomics.waitAsync(control, WRITTEN, written, 1000);
+            if (r.async) await r.value;
+            if (endMessage || worker.threadId < 0) break;
+          }
+          if (Atomics.load(control, WRITTEN) <= index) break;
+          const slot = (index % (READ_AHEAD + 2)) * frameBytes;
+          yield { index, time: index * dt, data: pixels.subarray(slot, slot + frameBytes), width, height };
+        }
+        done = true;
+      } finally {
+        if (!done) await stop();
+      }
+      const facts = await info;
+      await decodeOutcome(path, facts, index, await ended);
+    },
+    close: () => (started ? Promise.resolve() : stop()),
+  };
+  return { info, frames };
+}
+
+/** After the last frame: the AumotionError for a failed or short decode, thrown; nothing otherwise. */
+function decodeOutcome(path, info, index, { code, stderr, spawnError }) {
   const missing = missingTool(spawnError);
   if (missing) throw missing;
-  const reason = ffmpegReason(stderr) || (code !== 0 ? `ffmpeg exit ${code}` : '');
+  const reason = ffmpegReason(stderr) || (code !== 0 && code !== null ? `ffmpeg exit ${code}` : '');
   // A truncated file: the demuxer reports the missing data ("partial file"); frames short of the
   // container's count with decode errors is a corrupt one. Either way no partial track is returned.
   const short = info.frames > 0 && index < info.frames;
@@ -192,4 +204,12 @@ export async function* decodeFrames(path, info = probe(path)) {
   if (short && /partial file/i.test(stderr)) throw new AumotionError('TRUNCATED', `${path}: the video is truncated (the file ends early): ${frames}`);
   if (short && reason) throw new AumotionError('DECODE', `${path}: the video is corrupt: ${frames} (${reason})`);
   if (index === 0) throw new AumotionError('DECODE', `${path}: cannot decode${reason ? ` (${reason})` : ': no frames could be decoded'}`);
+}
+
+/**
+ * Async iterator over the RGBA frames of `path` (openVideo(path).frames).
+ * Throws an AumotionError (NOT_FOUND, NOT_MEDIA, TRUNCATED, DECODE, ...) if the file cannot be read or decoded.
+ */
+export async function* decodeFrames(path) {
+  yield* openVideo(path).frames;
 }
