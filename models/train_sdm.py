@@ -411,20 +411,32 @@ def train_confidence(model, pre_model, mean, grays, shapes, seed, patch, rgbs=()
     bias = float(y.mean() - mx @ w)
     score = (Xt @ w + bias).numpy()
     a, b = platt(score, y)
-    threshold = acquire_threshold(1 / (1 + np.exp(-(a * score[y > 0] + b))),
-                                  1 / (1 + np.exp(-(a * (np.array(near_miss) @ w.numpy() + bias) + b))))
+    p = 1 / (1 + np.exp(-(a * score + b)))
+    p_near = 1 / (1 + np.exp(-(a * (np.array(near_miss) @ w.numpy() + bias) + b)))
+    threshold = acquire_threshold(p[y > 0], p[y == 0])
+    share = lambda q: round(float((q >= threshold).mean()), 5)
     return {"bias": bias, "a": a, "b": b, "threshold": threshold, "w": w.float().numpy()}, {
-        "positives": int(y.sum()), "negatives": int(len(y) - y.sum()), "near_misses": len(near_miss), "threshold": threshold}
+        "positives": int(y.sum()), "negatives": int(len(y) - y.sum()), "near_misses": len(near_miss), "threshold": threshold,
+        "passing": {"positives": share(p[y > 0]), "negatives": share(p[y == 0]), "near_misses": share(p_near)}}
 
 
-def acquire_threshold(p_good, p_near_miss):
-    """The acquire threshold: where converged fits pass and wrong ones (NME 12-25 %, the fits that
-    land on the face but not on its features) do not, i.e. the largest share of the first minus the
-    share of the second (Youden's J) on the training fits; the lowest such, from 0.5 up. 0.5 alone
-    would accept a wrong first start in FaceTracker::acquire before the right one is tried."""
+# The acquire threshold's bound on off-face fits: the SDM gate's bar is at most 0.01 false faces per
+# image, and the detector leaves about one start off any face per image (its false boxes, each tried
+# from up to 5 starts, on the evaluation sets: 0.03-0.37 boxes per image), so a share of 1 in 2000 such
+# fits passing keeps false faces 20x under the bar.
+MAX_OFF_FACE_PASS = 0.0005
+
+
+def acquire_threshold(p_good, p_off_face):
+    """The acquire threshold: the lowest (from 0.5 up) at which at most MAX_OFF_FACE_PASS of the fits
+    started off the face (shifted, wrong scale, upside down, a small face inside the face, textureless)
+    pass. Not higher: a fit of a real face that is a little off (a strong expression, a dim frame)
+    scores 0.9-0.99, and a rejected face is lost, while a fit on the face that is off is refined by
+    the acquisition's refits and by tracking. (Youden's J against near misses, fits 12-25 % off,
+    chose the grid's top, 0.99, and lost those faces.)"""
     grid = np.round(np.arange(0.5, 0.995, 0.01), 2)
-    j = [(p_good >= t).mean() - (p_near_miss >= t).mean() for t in grid]
-    return float(grid[int(np.argmax(j))])
+    ok = [t for t in grid if (p_off_face >= t).mean() <= MAX_OFF_FACE_PASS]
+    return float(ok[0] if ok else grid[-1])
 
 
 def last_stage_features(pre_model, mean, img, init, patch):

@@ -210,18 +210,31 @@ def gated_shortfall(m):
             + f": the detector itself finds {100 * raw:.1f}–100 % of those faces (raw recall), but the SDM fit from its "
             "starts fails the acquire threshold on some. MediaPipe's own landmarker has no such gate. Since the SDM's "
             "stages were trained on this detector's own starts (models/MODEL_CARD_sdm68.md; before, upright starts in a "
-            "box as noisy as Haar's), gated recall " + before_after(m) + ". What is left (face by face, "
-            "`evaluate_detector.SdmGate`): on faces/expressions and faces/utkface most misses are fits 5–15 % off the "
-            "teacher's points scored under the threshold; on the rolled copies, starts whose roll is 30–60° off. "
+            "box as noisy as Haar's), gated recall " + before_after(GATED_BEFORE_SDM_STARTS, GATED_AT_THRESHOLD_099)
+            + f"; with the acquire threshold bounded by off-face fits instead of near misses (0.99 → "
+            f"{m['sdm_acquire_threshold']:.2f}, models/MODEL_CARD_sdm68.md), it " + before_after(GATED_AT_THRESHOLD_099, measured_gated(m))
+            + ". What is left (face by face, `evaluate_detector.SdmGate`): on faces/expressions and faces/utkface most "
+            "misses are fits 5–15 % off the teacher's points scored under the threshold; on the rolled copies, starts "
+            "whose roll is 30–60° off; on the tight crops, faces the detector does not propose. "
             "Next: a landmark-refinement CNN, or SDM training data beyond 300-W (small, tight, expressive faces).")
 
 
-def before_after(m):
-    """'rose on A from x to y %, ...; fell on B from ...' against GATED_BEFORE_SDM_STARTS."""
+# ... and after that, at the acquire threshold 0.99 (Youden's J against near misses; commit 59b88d2).
+GATED_AT_THRESHOLD_099 = {"lm_val": 0.9911, "lm_val_tight": 0.9911, "lm_val640": 1.0, "lm_val_small": 0.9777,
+                          "lm_val_rot": 0.9866, "lm_val_dark": 0.9732, "lm_val_tight_dark": 0.9866, "lm_val_yaw": 1.0,
+                          "expr": 0.9647, "utk": 0.988, "video": 0.994}
+
+
+def measured_gated(m):
+    return {k: r["ours"]["recall_sdm_gated"] for k, r in m["sets"].items() if "recall_sdm_gated" in r.get("ours", {})}
+
+
+def before_after(before, after):
+    """'rose on A from x to y %, ...; fell on B from ...' between two {set: gated recall}."""
     moved = {"rose": [], "fell": []}
-    for k, r in m["sets"].items():
-        now, was = r.get("ours", {}).get("recall_sdm_gated"), GATED_BEFORE_SDM_STARTS.get(k)
-        if now is not None and was is not None and abs(now - was) >= 5e-4:  # the constants are rounded
+    for k, now in after.items():
+        was = before.get(k)
+        if was is not None and abs(now - was) >= 5e-4:  # the constants are rounded
             moved["rose" if now > was else "fell"].append(f"{k} {100 * was:.1f} → {100 * now:.1f} %")
     return "; ".join(f"{how} on " + ", ".join(v) for how, v in moved.items() if v) or "did not move"
 
