@@ -127,69 +127,85 @@ export function openVideo(path) {
     info.catch(() => {});
     return { info, frames: { async *[Symbol.asyncIterator]() { await info; }, close: async () => {} } };
   }
+  const reader = startReader(path);
+  let started = false;
+  const frames = {
+    async *[Symbol.asyncIterator]() {
+      if (started) throw new AumotionError('BAD_ARGUMENT', 'the frames of an opened video can be read once');
+      started = true;
+      yield* readFrames(path, reader);
+    },
+    close: () => (started ? Promise.resolve() : reader.stop()),
+  };
+  return { info: reader.info, frames };
+}
+
+/**
+ * The reader thread for `path` (videoReaderWorker.js): `info` (the probe; with it, `ring` is set),
+ * `ended` (its end message: ffmpeg's exit code, stderr, spawn error), `stop()`, `gone()`.
+ */
+function startReader(path) {
   const worker = new Worker(new URL('./videoReaderWorker.js', import.meta.url), { workerData: { path, slots: READ_AHEAD + 2 } });
-  let ring = null, endMessage = null;
+  const reader = { ring: null, endMessage: null, gone: () => reader.endMessage !== null || worker.threadId < 0 };
   const exited = new Promise((resolve) => worker.once('exit', resolve));
-  const ended = new Promise((resolve, reject) => {
-    worker.on('message', (m) => { if (m.type === 'end') resolve(endMessage = m); });
+  reader.ended = new Promise((resolve, reject) => {
+    worker.on('message', (m) => { if (m.type === 'end') resolve(reader.endMessage = m); });
     worker.once('error', reject);
-    exited.then(() => resolve(endMessage ?? { code: null, stderr: '', spawnError: null }));
+    exited.then(() => resolve(reader.endMessage ?? { code: null, stderr: '', spawnError: null }));
   });
-  ended.catch(() => {});
-  const info = new Promise((resolve, reject) => {
+  reader.info = new Promise((resolve, reject) => {
     worker.on('message', (m) => {
       if (m.type === 'info') {
-        ring = { control: new Int32Array(m.control), pixels: new Uint8Array(m.pixels) };
+        reader.ring = { control: new Int32Array(m.control), pixels: new Uint8Array(m.pixels) };
         resolve(m.info);
       } else if (m.type === 'probeError') reject(fromErrorData(m.error));
     });
     worker.once('error', (err) => reject(new AumotionError('DECODE', `${path}: the video reader failed: ${err.message}`)));
     exited.then(() => reject(new AumotionError('DECODE', `${path}: the video reader stopped`))); // no-op once settled
   });
-  info.catch(() => {});
-  let started = false;
-  const stop = async () => {
+  reader.ended.catch(() => {});
+  reader.info.catch(() => {});
+  reader.stop = async () => {
     worker.postMessage('stop');
     await exited;
   };
-  const frames = {
-    async *[Symbol.asyncIterator]() {
-      if (started) throw new AumotionError('BAD_ARGUMENT', 'the frames of an opened video can be read once');
-      started = true;
-      let index = 0;
-      let done = false;
-      try {
-        const facts = await info;
-        const { width, height } = facts;
-        const frameBytes = width * height * 4;
-        const dt = facts.fps > 0 ? 1000 / facts.fps : 0;
-        const { control, pixels } = ring;
-        for (;; index++) {
-          if (index > 0) {
-            Atomics.add(control, CONSUMED, 1); // the last frame's slot goes back to the reader
-            Atomics.notify(control, CONSUMED);
-          }
-          for (let written; (written = Atomics.load(control, WRITTEN)) <= index && !Atomics.load(control, ENDED);) {
-            // `written` read once for the test and the wait, so a frame written in between is not missed;
-            // the timeout only guards against a reader thread that died without a word.
-            const r = Atomics.waitAsync(control, WRITTEN, written, 1000);
-            if (r.async) await r.value;
-            if (endMessage || worker.threadId < 0) break;
-          }
-          if (Atomics.load(control, WRITTEN) <= index) break;
-          const slot = (index % (READ_AHEAD + 2)) * frameBytes;
-          yield { index, time: index * dt, data: pixels.subarray(slot, slot + frameBytes), width, height };
-        }
-        done = true;
-      } finally {
-        if (!done) await stop();
+  return reader;
+}
+
+/** The frames from the reader's ring, each slot given back when the next frame is asked for; then the decode's outcome. */
+async function* readFrames(path, reader) {
+  let index = 0, done = false;
+  try {
+    const { width, height, fps } = await reader.info;
+    const frameBytes = width * height * 4;
+    const dt = fps > 0 ? 1000 / fps : 0;
+    const { control, pixels } = reader.ring;
+    for (;; index++) {
+      if (index > 0) {
+        Atomics.add(control, CONSUMED, 1); // the last frame's slot goes back to the reader
+        Atomics.notify(control, CONSUMED);
       }
-      const facts = await info;
-      await decodeOutcome(path, facts, index, await ended);
-    },
-    close: () => (started ? Promise.resolve() : stop()),
-  };
-  return { info, frames };
+      if (!(await frameReady(control, index, reader))) break;
+      const slot = (index % (READ_AHEAD + 2)) * frameBytes;
+      yield { index, time: index * dt, data: pixels.subarray(slot, slot + frameBytes), width, height };
+    }
+    done = true;
+  } finally {
+    if (!done) await reader.stop();
+  }
+  decodeOutcome(path, await reader.info, index, await reader.ended);
+}
+
+/** Waits until frame `index` is in the ring (true) or no frame will come (false). */
+async function frameReady(control, index, reader) {
+  for (let written; (written = Atomics.load(control, WRITTEN)) <= index && !Atomics.load(control, ENDED);) {
+    // `written` read once for the test and the wait, so a frame written in between is not missed;
+    // the timeout only guards against a reader thread that died without a word.
+    const r = Atomics.waitAsync(control, WRITTEN, written, 1000);
+    if (r.async) await r.value;
+    if (reader.gone()) break;
+  }
+  return Atomics.load(control, WRITTEN) > index;
 }
 
 /** After the last frame: the AumotionError for a failed or short decode, thrown; nothing otherwise. */
