@@ -1,6 +1,6 @@
 // Node-only frame source: decodes images and videos to RGBA with the system's ffmpeg/ffprobe.
-// Frames are streamed (one frame of memory at a time), so long videos stay bounded.
-import { spawnSync } from 'node:child_process';
+// Frames are streamed through a ring of a few frames (openVideo), so long videos stay bounded.
+import { spawn, spawnSync } from 'node:child_process';
 import { Worker } from 'node:worker_threads';
 import { closeSync, openSync, readSync, statSync } from 'node:fs';
 import { AumotionError, fromErrorData } from '../aumotionError.js';
@@ -24,6 +24,28 @@ export function probe(path) {
   return probeResult(path, spawnSync('ffprobe', probeArgs(path), { encoding: 'utf8' }));
 }
 
+/**
+ * probe(), without blocking (the reader thread runs it beside ffmpeg's start).
+ * @returns {Promise<ReturnType<typeof probe>>}
+ */
+export function probeAsync(path) {
+  return new Promise((resolve, reject) => {
+    checkFile(path);
+    const proc = spawn('ffprobe', probeArgs(path), { stdio: ['ignore', 'pipe', 'pipe'] });
+    let stdout = '', stderr = '', error = null;
+    proc.stdout.on('data', (d) => { stdout += d; });
+    proc.stderr.on('data', (d) => { if (stderr.length < 16384) stderr += d; });
+    proc.on('error', (err) => { error = err; });
+    proc.on('close', (status) => {
+      try {
+        resolve(probeResult(path, { status, stdout, stderr, error }));
+      } catch (err) {
+        reject(err);
+      }
+    });
+  });
+}
+
 function checkFile(path) {
   let size;
   try {
@@ -34,13 +56,13 @@ function checkFile(path) {
   if (size === 0) throw new AumotionError('EMPTY', `${path}: the file is empty`);
 }
 
-export function probeArgs(path) {
+function probeArgs(path) {
   return ['-v', 'error', '-select_streams', 'v:0', '-show_entries',
     'stream=width,height,avg_frame_rate,r_frame_rate,nb_frames,codec_name:format=duration,format_name', '-of', 'json', path];
 }
 
 /** ffprobe's finished run ({ status, stdout, stderr, error }) -> the stream's facts, or the AumotionError. */
-export function probeResult(path, r) {
+function probeResult(path, r) {
   const missing = missingTool(r.error);
   if (missing) throw missing;
   let info;
@@ -100,6 +122,7 @@ function firstLine(s) {
 
 /** Frames decoded ahead of the one being processed (bounded memory: this many + 2 frame slots). */
 const READ_AHEAD = 4;
+const SLOTS = READ_AHEAD + 2; // the ring: the frames ahead, the one lent out, the one being written
 
 /** The ring's control words (videoReaderWorker.js): frames written, frames given back, no more frames. */
 export const WRITTEN = 0, CONSUMED = 1, ENDED = 2;
@@ -145,7 +168,7 @@ export function openVideo(path) {
  * `ended` (its end message: ffmpeg's exit code, stderr, spawn error), `stop()`, `gone()`.
  */
 function startReader(path) {
-  const worker = new Worker(new URL('./videoReaderWorker.js', import.meta.url), { workerData: { path, slots: READ_AHEAD + 2 } });
+  const worker = new Worker(new URL('./videoReaderWorker.js', import.meta.url), { workerData: { path, slots: SLOTS } });
   const reader = { ring: null, endMessage: null, gone: () => reader.endMessage !== null || worker.threadId < 0 };
   const exited = new Promise((resolve) => worker.once('exit', resolve));
   reader.ended = new Promise((resolve, reject) => {
@@ -186,7 +209,7 @@ async function* readFrames(path, reader) {
         Atomics.notify(control, CONSUMED);
       }
       if (!(await frameReady(control, index, reader))) break;
-      const slot = (index % (READ_AHEAD + 2)) * frameBytes;
+      const slot = (index % SLOTS) * frameBytes;
       yield { index, time: index * dt, data: pixels.subarray(slot, slot + frameBytes), width, height };
     }
     done = true;

@@ -10,138 +10,120 @@
 import { parentPort, workerData } from 'node:worker_threads';
 import { spawn } from 'node:child_process';
 import { toErrorData } from '../aumotionError.js';
-import { CONSUMED, ENDED, WRITTEN, decodeArgs, probeArgs, probeResult } from './ffmpegSource.js';
+import { CONSUMED, ENDED, WRITTEN, decodeArgs, probeAsync } from './ffmpegSource.js';
 
 const { path, slots } = workerData;
 
 // Both processes start now: ffmpeg's start-up and first frames overlap ffprobe's instead of following it.
 const decoder = spawn('ffmpeg', decodeArgs(path), { stdio: ['ignore', 'pipe', 'pipe'] });
-let stderr = '', spawnError = null, stopped = false;
+let stderr = '', spawnError = null;
 decoder.stderr.on('data', (d) => { if (stderr.length < 16384) stderr += d; });
 decoder.on('error', (err) => { spawnError = err; });
-// Paused until the probe gives the frame size. When ffmpeg exits, Node resumes a paused stdout
-// (child_process flushStdio) and drops what nobody takes: a small image is often decoded before its
-// probe returns, so what arrives before the ring exists is kept here (at most what the pipe held).
+
+// Chunks of ffmpeg's output not yet in the ring, in order. stdout stays paused until the probe gives
+// the frame size and whenever the ring is full; but when ffmpeg exits Node resumes a paused stdout
+// (child_process flushStdio) and drops what nobody takes (a small image, decoded before its probe
+// returns, lost its only frame), so every chunk is queued here: at most what the pipe held.
+const queue = [];
+let offset = 0; // into queue[0]
+let eof = false; // ffmpeg's stdout ended
 const out = decoder.stdout;
-const early = { chunks: [], ended: false };
-const stream = { onData: (chunk) => early.chunks.push(chunk), onEnd: () => { early.ended = true; } };
-out.on('data', (chunk) => stream.onData(chunk));
-out.on('end', () => stream.onEnd());
-out.on('error', () => stream.onEnd()); // ffmpeg's exit code and stderr say why
+out.on('data', (chunk) => { queue.push(chunk); drain(); });
+out.on('end', () => { eof = true; drain(); });
+out.on('error', () => { eof = true; drain(); }); // ffmpeg's exit code and stderr say why
 out.pause();
+
+let ring = null; // { control, pixels, frameBytes } once probed
+let filled = 0; // bytes of the frame being written
+let waiting = false; // for a slot the reader gives back
+let stopped = false, ended = false, exitCode;
 
 parentPort.on('message', (m) => {
   if (m === 'stop') stop();
+});
+decoder.on('close', (code) => {
+  exitCode = code;
+  sendEnd();
+});
+
+probeAsync(path).then((info) => {
+  if (stopped) return;
+  const frameBytes = info.width * info.height * 4;
+  const control = new Int32Array(new SharedArrayBuffer(16));
+  const pixels = new SharedArrayBuffer(frameBytes * slots);
+  ring = { control, pixels: new Uint8Array(pixels), frameBytes };
+  parentPort.postMessage({ type: 'info', info, control: control.buffer, pixels });
+  drain();
+}, (err) => {
+  parentPort.postMessage({ type: 'probeError', error: toErrorData(err) });
+  stop();
 });
 
 function stop() {
   stopped = true;
   if (decoder.exitCode === null && decoder.signalCode === null) decoder.kill('SIGKILL');
-  finished();
+  sendEnd();
 }
 
-// The end message goes once ffmpeg has exited and every frame it wrote is in the ring (or reading stopped).
-let exitCode, framesDone = false, sent = false;
-function finished(code) {
-  if (code !== undefined) exitCode = code;
-  if (code === undefined && !stopped) framesDone = true;
-  if (sent || !stopped && (exitCode === undefined || !framesDone)) return;
+// The end message goes once ffmpeg has exited and every frame it wrote is in the ring, or reading stopped.
+let sent = false;
+function sendEnd() {
+  if (sent || !stopped && (exitCode === undefined || !ended)) return;
   sent = true;
   parentPort.postMessage({ type: 'end', code: exitCode, stderr, spawnError: spawnError && { code: spawnError.code, message: spawnError.message } });
   parentPort.close();
 }
-decoder.on('close', (code) => finished(code));
 
-runProbe().then((info) => {
-  if (!info || stopped) return stop();
-  const frameBytes = info.width * info.height * 4;
-  const control = new Int32Array(new SharedArrayBuffer(16));
-  const pixels = new SharedArrayBuffer(frameBytes * slots);
-  parentPort.postMessage({ type: 'info', info, control: control.buffer, pixels });
-  pump(control, new Uint8Array(pixels), frameBytes);
-});
-
-function runProbe() {
-  return new Promise((resolve) => {
-    const proc = spawn('ffprobe', probeArgs(path), { stdio: ['ignore', 'pipe', 'pipe'] });
-    let stdout = '', err = '', error = null;
-    proc.stdout.on('data', (d) => { stdout += d; });
-    proc.stderr.on('data', (d) => { if (err.length < 16384) err += d; });
-    proc.on('error', (e) => { error = e; });
-    proc.on('close', (status) => {
-      try {
-        resolve(probeResult(path, { status, stdout, stderr: err, error }));
-      } catch (e) {
-        parentPort.postMessage({ type: 'probeError', error: toErrorData(e) });
-        resolve(null);
-      }
-    });
-  });
+/** Moves queued output into the ring; waits for a slot when it is full; marks the end once all is in. */
+function drain() {
+  if (!ring || waiting || stopped) return;
+  if (!take()) return waitForSlot();
+  if (!eof) return out.resume();
+  if (ended) return;
+  ended = true;
+  Atomics.store(ring.control, ENDED, 1);
+  Atomics.notify(ring.control, WRITTEN);
+  sendEnd();
 }
 
-function pump(control, ring, frameBytes) {
-  let filled = 0; // bytes of the frame being written
-  // Chunks not yet in the ring (the one it was full at, and any Node emits after ffmpeg exits, when it
-  // resumes a paused stdout), in order; a wait for a free slot in progress; ffmpeg's stream ended.
-  const queue = [...early.chunks];
-  let offset = 0, waiting = false, eof = early.ended;
-  const full = () => Atomics.load(control, WRITTEN) - Atomics.load(control, CONSUMED) >= slots;
-  const end = () => {
-    Atomics.store(control, ENDED, 1);
-    Atomics.notify(control, WRITTEN);
-    finished();
-  };
-  // Copies queued bytes into the ring until the queue is empty (true) or the ring is full (false).
-  const take = () => {
-    while (queue.length && !stopped) {
-      const chunk = queue[0];
-      if (offset === chunk.length) {
-        queue.shift();
-        offset = 0;
-        continue;
-      }
-      if (full()) return false;
-      const n = Math.min(frameBytes - filled, chunk.length - offset);
-      ring.set(chunk.subarray(offset, offset + n), (Atomics.load(control, WRITTEN) % slots) * frameBytes + filled);
-      filled += n;
-      offset += n;
-      if (filled === frameBytes) {
-        filled = 0;
-        Atomics.add(control, WRITTEN, 1);
-        Atomics.notify(control, WRITTEN);
-      }
+/** Copies queued bytes into the ring until the queue is empty (true) or the ring is full (false). */
+function take() {
+  const { control, pixels, frameBytes } = ring;
+  while (queue.length) {
+    const chunk = queue[0];
+    if (offset === chunk.length) {
+      queue.shift();
+      offset = 0;
+      continue;
     }
-    return true;
-  };
-  const drain = () => {
-    if (waiting || stopped) return;
-    if (!take()) return waitForSlot();
-    if (eof) return end();
-    out.resume();
-  };
-  // Waits (without blocking this thread's event loop) until the reader gives a slot back.
-  const waitForSlot = () => {
-    out.pause();
-    waiting = true;
-    // The count read once, for both the test and the wait: a slot given back in between makes the
-    // wait return at once instead of missing its wake-up.
-    const seen = Atomics.load(control, CONSUMED);
-    const r = Atomics.load(control, WRITTEN) - seen >= slots ? Atomics.waitAsync(control, CONSUMED, seen) : { async: false };
-    const alive = setTimeout(() => {}, 2 ** 30); // a pending waitAsync alone does not keep this thread running
-    const retry = () => {
-      clearTimeout(alive);
-      waiting = false;
-      drain();
-    };
-    if (r.async) r.value.then(retry); else retry();
-  };
-  stream.onData = (chunk) => {
-    queue.push(chunk);
+    if (Atomics.load(control, WRITTEN) - Atomics.load(control, CONSUMED) >= slots) return false;
+    const n = Math.min(frameBytes - filled, chunk.length - offset);
+    pixels.set(chunk.subarray(offset, offset + n), (Atomics.load(control, WRITTEN) % slots) * frameBytes + filled);
+    filled += n;
+    offset += n;
+    if (filled === frameBytes) {
+      filled = 0;
+      Atomics.add(control, WRITTEN, 1);
+      Atomics.notify(control, WRITTEN);
+    }
+  }
+  return true;
+}
+
+/** Waits (without blocking this thread's event loop) until the reader gives a slot back, then drains. */
+function waitForSlot() {
+  const { control } = ring;
+  out.pause();
+  waiting = true;
+  // The count read once, for both the test and the wait: a slot given back in between makes the
+  // wait return at once instead of missing its wake-up.
+  const seen = Atomics.load(control, CONSUMED);
+  const r = Atomics.load(control, WRITTEN) - seen >= slots ? Atomics.waitAsync(control, CONSUMED, seen) : { async: false };
+  const alive = setTimeout(() => {}, 2 ** 30); // a pending waitAsync alone does not keep this thread running
+  const retry = () => {
+    clearTimeout(alive);
+    waiting = false;
     drain();
   };
-  stream.onEnd = () => {
-    eof = true;
-    drain();
-  };
-  drain();
+  if (r.async) r.value.then(retry); else retry();
 }
