@@ -198,10 +198,21 @@ GATED_BEFORE_SDM_STARTS = {"lm_val": 0.9911, "lm_val_tight": 0.9866, "lm_val640"
                            "expr": 0.9679, "utk": 0.99, "video": 0.997}
 
 
+# ... and after that, at the acquire threshold 0.99 (Youden's J against near misses; commit 59b88d2).
+GATED_AT_THRESHOLD_099 = {"lm_val": 0.9911, "lm_val_tight": 0.9911, "lm_val640": 1.0, "lm_val_small": 0.9777,
+                          "lm_val_rot": 0.9866, "lm_val_dark": 0.9732, "lm_val_tight_dark": 0.9866, "lm_val_yaw": 1.0,
+                          "expr": 0.9647, "utk": 0.988, "video": 0.994}
+
+
+def measured_gated(m):
+    """{set: our recall after the SDM gate} of the evaluated sets."""
+    return {k: r["ours"]["recall_sdm_gated"] for k, r in m["sets"].items() if "recall_sdm_gated" in r.get("ours", {})}
+
+
 def gated_shortfall(m):
     """The limitations bullet on recall after the SDM gate, from the measured sets."""
-    short = [(k, r["ours"]["recall_sdm_gated"] - r["mediapipe"]["recall"]) for k, r in m["sets"].items()
-             if "recall_sdm_gated" in r.get("ours", {}) and "recall" in r.get("mediapipe", {})]
+    short = [(k, g - m["sets"][k]["mediapipe"]["recall"]) for k, g in measured_gated(m).items()
+             if "recall" in m["sets"][k].get("mediapipe", {})]
     short = [(k, d) for k, d in short if d < -1e-9]
     if not short:
         return "- Recall after the SDM gate is at least MediaPipe's on every set above."
@@ -217,16 +228,6 @@ def gated_shortfall(m):
             "misses are fits 5–15 % off the teacher's points scored under the threshold; on the rolled copies, starts "
             "whose roll is 30–60° off; on the tight crops, faces the detector does not propose. "
             "Next: a landmark-refinement CNN, or SDM training data beyond 300-W (small, tight, expressive faces).")
-
-
-# ... and after that, at the acquire threshold 0.99 (Youden's J against near misses; commit 59b88d2).
-GATED_AT_THRESHOLD_099 = {"lm_val": 0.9911, "lm_val_tight": 0.9911, "lm_val640": 1.0, "lm_val_small": 0.9777,
-                          "lm_val_rot": 0.9866, "lm_val_dark": 0.9732, "lm_val_tight_dark": 0.9866, "lm_val_yaw": 1.0,
-                          "expr": 0.9647, "utk": 0.988, "video": 0.994}
-
-
-def measured_gated(m):
-    return {k: r["ours"]["recall_sdm_gated"] for k, r in m["sets"].items() if "recall_sdm_gated" in r.get("ours", {})}
 
 
 def before_after(before, after):
