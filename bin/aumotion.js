@@ -11,17 +11,19 @@ import { startInputWhile, trackFile } from '../web/src/node/trackFile.js';
 import { trackFiles } from '../web/src/node/trackPool.js';
 import { loadClip, measureThroughput, syntheticClip } from '../web/src/node/throughput.js';
 import { parseTrackDocument } from '../web/src/trackExport.js';
-import { COMPRESSION } from '../web/src/gltfPackaging.js';
 import { AumotionError, asAumotionError, fromErrorData } from '../web/src/aumotionError.js';
 
-// Optimise a WebAssembly function only once it has run a while (V8's tiering budget 20 M instead of its
-// 1.8 M default): otherwise onnxruntime-web's start-up code, which runs once, is recompiled by the
-// optimising compiler while the first frame waits. Measured on this 2-core machine: a one-frame
-// `track` 1.0 s -> 0.65-0.7 s, a 200-frame clip 1.9 s -> 1.5-1.6 s, `aumotion bench` per frame unchanged
-// (3.2 ms); at 50 M the start-up gains a little more and the first frames get slower. Set before any
-// WASM is compiled (the modules compile when the pipeline is created, not when imported); process-wide,
-// so the --jobs workers share it.
-setFlagsFromString('--wasm-tiering-budget=20000000');
+// Optimise a WebAssembly function only once it has run a while (V8's tiering budget 100 M instead of
+// its 1.8 M default): otherwise onnxruntime-web's start-up code, which runs once, is recompiled by the
+// optimising compiler, and the process waits for that compile before it can exit. Measured on a 2-core
+// machine (`node tests/bench/cli_vs_mediapipe.mjs`, 4 clips, median of 3): one-frame `track` 1089 ->
+// 715 ms, the four clips 0.61x -> 0.49x MediaPipe's native build. Budgets of 20, 50, 100, 200 and 500 M
+// were timed on a one-frame, 63-, 72-, 78- and 200-frame clip (5 runs each): 20 M left the one-frame run
+// at 1.0-1.3 s, 50-500 M all gave 0.7-0.85 s, and 100 M had the lowest medians on the longer clips;
+// `aumotion bench` per frame 3.5 ms at 20 M, 3.4-3.9 ms at 100 M (3 runs), 3.8 ms at 200 M. Set before any WASM is
+// compiled (the modules compile when the pipeline is created, not when imported); process-wide, so the
+// --jobs workers share it.
+setFlagsFromString('--wasm-tiering-budget=100000000');
 
 const HELP = {
   track: `aumotion track <image|video|folder>... [-o out.json | -o dir/] [--csv] [--jobs N]
@@ -202,8 +204,10 @@ async function exportGlb(args) {
   if (!args.out) throw new UsageError('export needs -o out.glb (or -o out.vrma)');
   if (/\.vrma$/i.test(args.out)) return exportVrma(args);
   args.compress ??= 'none';
+  // Loaded lazily: gltf-transform and meshoptimizer are only needed here (importing them costs
+  // `track` ~30 ms of its start-up).
+  const { COMPRESSION } = await import('../web/src/gltfPackaging.js');
   if (!COMPRESSION.includes(args.compress)) throw new UsageError(`--compress takes ${COMPRESSION.join(' or ')}`);
-  // Loaded lazily: gltf-transform and meshoptimizer are only needed here.
   const { exportAnimationGlb, inspectAvatar } = await import('../web/src/animationExporter.js');
   // A file: URL, read by the avatar binding (avatarBinding.js): a folder or a file over the size
   // limit is refused before it is read. Undefined: the package's avatar.
