@@ -28,6 +28,8 @@ import { stats, timeStages } from './stages.js';
 import { loadClip, measureThroughput } from '../../web/src/node/throughput.js';
 import { cliBenchMissing, cliTable, measureCliVsMediapipe } from './cli_vs_mediapipe.mjs';
 import { auResponseSection, loadEval } from './auResponseSection.js';
+import { buildBenchPage } from './builtBenchPage.js';
+import { startWasmTrace } from './wasmCompileTrace.js';
 
 const W = 640, H = 480;
 const CLIPS = [
@@ -138,8 +140,10 @@ function benchPage() {
   return readFileSync(join(ROOT, 'tests', 'bench', 'browser-bench.html'), 'utf8').replace('__IMPORT_MAP__', JSON.stringify(importMap));
 }
 
-// Bytes a pipeline downloads: everything its page fetched but the bench's own page, module and frames.
-const SCAFFOLD = (path) => path.startsWith('/tests/') || path.startsWith('/bench/');
+// Bytes a pipeline downloads: everything its page fetched but the bench's own page, module and frames
+// (for the production build of the page: its HTML and entry chunk, added when it is built).
+const builtScaffold = new Set();
+const SCAFFOLD = (path) => path.startsWith('/tests/') || path.startsWith('/bench/') || builtScaffold.has(path);
 const gzipCache = new Map();
 function downloads(served, routes) {
   const files = [];
@@ -165,12 +169,16 @@ async function benchChromium(sets) {
   };
   sets.forEach((s, k) => { routes[`/bench/frames/${k}.rgba`] = frameBytes(s.frames); });
   if (HAVE_MP) routes['/shared/face_landmarker.task'] = readFileSync(TEACHER);
+  // The same page built by vite as the app ships (one chunk per pipeline), for the cold start.
+  const built = await buildBenchPage(benchPage());
+  Object.assign(routes, built.routes);
+  for (const path of built.scaffold) builtScaffold.add(path);
   let avatar = null;
   if (HAVE_RIG && existsSync(DEFAULT_AVATAR)) avatar = { url: '/public/avatars/aumotion-head.glb', label: 'public/avatars/aumotion-head.glb' };
   const server = await serveRepo(routes);
   const browser = await launchChromium(MEMORY_ARGS);
   const errors = [], outside = new Map(); // request -> the pages that made it
-  const open = async (query, label) => {
+  const open = async (query, label, { trace = false, production = false } = {}) => {
     const context = await browser.newContext(); // its own empty HTTP and code caches
     // Nothing leaves the machine: requests to other hosts are aborted and listed in the report.
     await context.route((url) => url.hostname !== '127.0.0.1', (route) => {
@@ -183,33 +191,40 @@ async function benchChromium(sets) {
     page.on('console', (m) => { if (m.type() === 'error' && !/^INFO:|ERR_FAILED|ERR_BLOCKED/.test(m.text())) errors.push(m.text()); });
     page.on('requestfailed', (r) => { if (new URL(r.url()).hostname === '127.0.0.1') errors.push(`request failed: ${r.url()} (${r.failure()?.errorText})`); });
     const from = server.responses.length;
-    await page.goto(server.url(`/tests/bench/browser-bench.html${query}`));
-    return { context, page, served: () => server.responses.slice(from) };
+    const tracing = trace ? await startWasmTrace(page) : null;
+    await page.goto(server.url(`${production ? built.page : '/tests/bench/browser-bench.html'}${query}`));
+    return { context, page, tracing, served: () => server.responses.slice(from) };
   };
-  const coldPage = async (pipeline, threads) => {
+  const coldPage = async (pipeline, threads, { production = false, trace = false } = {}) => {
     const q = new URLSearchParams({ mode: pipeline ? 'cold' : 'baseline', w: W, h: H, frames: COLD_FRAMES });
     if (pipeline) q.set('pipeline', pipeline);
     if (threads) q.set('threads', threads);
     if (pipeline === 'mediapipe') q.set('model', '/shared/face_landmarker.task');
-    const { context, page, served } = await open(`?${q}`, pipeline === 'mediapipe' ? 'MediaPipe' : pipeline ? 'ours' : 'baseline');
+    const { context, page, served, tracing } = await open(`?${q}`, pipeline === 'mediapipe' ? 'MediaPipe' : pipeline ? 'ours' : 'baseline', { trace, production });
     try {
       await page.waitForFunction(() => window.benchResult !== undefined, null, { timeout: 180000 });
       const r = await page.evaluate(() => window.benchResult);
       if (r.error) throw new Error(`cold page ${pipeline}: ${r.error}`);
-      return { ...r, download: downloads(served(), routes) };
+      return { ...r, download: downloads(served(), routes), compile: tracing ? await tracing.stop() : undefined };
     } finally {
       await context.close();
     }
   };
   try {
     const baseline = await coldPage(null); // also warms the browser up
-    const coldRuns = { ours1: [], ours2: [], mediapipe: [] };
+    const coldRuns = { ours1: [], ours2: [], mediapipe: [], oursBuilt: [], mediapipeBuilt: [] };
     const defaultRun = await coldPage('ours', null); // the pipeline's default thread count
     for (let rep = 0; rep < COLD_REPS; rep++) {
       coldRuns.ours1.push(await coldPage('ours', 1));
       if (HAVE_MP) coldRuns.mediapipe.push(await coldPage('mediapipe'));
       coldRuns.ours2.push(await coldPage('ours', 2));
+      coldRuns.oursBuilt.push(await coldPage('ours', 1, { production: true }));
+      if (HAVE_MP) coldRuns.mediapipeBuilt.push(await coldPage('mediapipe', null, { production: true }));
     }
+    // One more load of each production page, traced (tracing slows it: not in the medians): what V8's
+    // WebAssembly compilers did before the first frame.
+    const compile = { ours: (await coldPage('ours', 1, { production: true, trace: true })).compile };
+    if (HAVE_MP) compile.mediapipe = (await coldPage('mediapipe', null, { production: true, trace: true })).compile;
     const timing = [];
     for (let k = 0; k < sets.length; k++) {
       const perThreads = {};
@@ -231,7 +246,7 @@ async function benchChromium(sets) {
       }
       timing.push(perThreads);
     }
-    return { version: browser.version(), baseline, defaultRun, coldRuns, timing, avatar, errors: [...new Set(errors)], outside: [...outside].map(([request, pages]) => ({ request, pages: [...pages] })) };
+    return { version: browser.version(), baseline, defaultRun, coldRuns, compile, timing, avatar, errors: [...new Set(errors)], outside: [...outside].map(([request, pages]) => ({ request, pages: [...pages] })) };
   } finally {
     await browser.close();
     server.close();
@@ -517,6 +532,12 @@ function analysis(rows, cold, chromium) {
       (cold.ours2 ? ` (2 threads: ${fmt(cold.ours2.coldMs, 0)} ms, ${fmtRatio(cold.ours2.coldMs / m.coldMs)})` : '') + '. ' +
       `Ours downloads ${MB(c.bytes)} (${MB(c.gzip)} gzipped) against MediaPipe's ${MB(m.bytes)} (${MB(m.gzip)}); the largest file is \`${big.path}\` (${MB(big.bytes)}, ${Math.round((100 * big.bytes) / c.bytes)}% of ours).`);
     out.push('');
+    const cb = cold.oursBuilt, mb = cold.mediapipeBuilt;
+    if (cb && mb) {
+      out.push(`Built by vite as the app ships, both pages: ${fmt(cb.coldMs, 0)} ms vs ${fmt(mb.coldMs, 0)} ms, ${fmtRatio(cb.coldMs / mb.coldMs)}: ${cb.coldMs / mb.coldMs <= GOAL_COLD ? 'met' : 'missed'}. ` +
+        `Our JS is in at ${fmt(cb.timeline.codeIn, 0)} ms (source modules: ${fmt(c.timeline.codeIn, 0)} ms), models ready at ${fmt(cb.timeline.ready, 0)} ms, ${fmt(cb.timeline.ready - cb.timeline.lastDownload, 0)} ms after the last download.`);
+      out.push('');
+    }
     const t = c.timeline, mt = m.timeline;
     const ortBig = t.biggest && /ort-wasm/.test(t.biggest.path);
     if (r1 > GOAL_COLD || ortBig) {
@@ -527,6 +548,12 @@ function analysis(rows, cold, chromium) {
         out.push(`- **onnxruntime-web's WASM** (${MB(t.biggest.bytes)} for a ${MB(c.files.find((f) => f.path.endsWith('.onnx'))?.bytes)} model) ` +
           (late ? `starts downloading only at ${fmt(t.biggest.start, 0)} ms, after the AU model's bytes (in at ${fmt(t.onnxEnd, 0)} ms), when the first InferenceSession is created: fetch it in parallel with the model in \`createAuRegressor\` (hand the bytes over as \`ort.env.wasm.wasmBinary\`) and add \`<link rel="preload">\` hints for it and the models to the app's page. ` : `is the largest download and compile. `) +
           `Larger: onnxruntime-web's WASM carries every operator for a model that uses a dozen; its reduced-operator build (built from source with only the AU and detector models' operators) would cut most of the ${MB(t.biggest.bytes)} and of its start-up, which runs before the first frame (the AUs stay in onnxruntime-web, as the design fixes).`);
+      }
+      const k = cold.compile?.ours, km = cold.compile?.mediapipe;
+      if (k) {
+        out.push(`- **Compiling onnxruntime-web's code as it first runs** (one traced load of the production page, until the first frame; tracing slows a load, so these are shares, not the medians above): V8 compiled ${k.lazyCount} WASM functions lazily on the page's thread, ${fmt(k.lazyMs, 0)} ms (the largest alone ${fmt(k.largest?.ms, 0)} ms), and its optimising compiler spent ${fmt(k.topTierMs, 0)} ms of CPU on ${k.topTierThreads} background thread(s) recompiling the code that ran longest, on the same ${cpus().length} cores` +
+          (km ? `; MediaPipe's page: ${km.lazyCount} functions, ${fmt(km.lazyMs, 0)} ms lazily, ${fmt(km.topTierMs, 0)} ms optimising` : '') +
+          '. Most of ours is onnxruntime\'s one-time initialisation and its first session, code that runs once: a page cannot set V8\'s tiering (the CLI does), so less code to run (the reduced-operator build, a model saved already optimised so that session creation skips the graph rewrites) is what shortens it.');
       }
       out.push('');
     }
@@ -550,7 +577,7 @@ function cliBottleneck(rows) {
   return ` Start-up (the one-frame row) is ${fmt(up.ours, 0)} ms for ours and ${fmt(up.mediapipe, 0)} ms for MediaPipe; after it each frame adds ${fmt(ours)} ms for ours (decode and JSON included) and ${fmt(theirs)} ms for MediaPipe. ` +
     (Number.isFinite(decodeShare) ? `ffmpeg's decode alone (its own whole process) is ${Math.round(100 * decodeShare)}% of ours' time; in the CLI it runs beside the tracker, read into a ring of frames on its own thread (web/src/node/videoReaderWorker.js), so the tracker does not wait on the pipe. ` : '') +
     (up.ours > up.mediapipe && share > 0.5
-      ? `On these clips start-up is ${Math.round(100 * share)}% of ours' time, the next bottleneck; per frame ours is already ${fmtRatio(ours / theirs)} MediaPipe's. Every start loads Node and the modules, compiles onnxruntime-web's 14 MB WASM, creates two sessions (the detector's refinement session only when a detection needs it) and loads the core and the SDM model (bin/aumotion.js already raises V8's WASM tiering budget, so that start-up code that runs once is not recompiled by the optimising compiler: 1.0 → 0.7 s for one frame; \`--liftoff-only\` starts in 0.55 s but doubles the per-frame time). Measured with \`node --cpu-prof\`: compiling the WASM takes ~70 ms (V8 compiles it lazily); onnxruntime-web's first InferenceSession, which initialises its runtime, ~0.5–0.6 s, nearly all of it onnxruntime's own code running in WASM. Next: an onnxruntime-web build with only the operators our two models use (its reduced-operator build), or the first frame's detection and tracking started before the AU session is ready.`
+      ? `On these clips start-up is ${Math.round(100 * share)}% of ours' time, the next bottleneck; per frame ours is already ${fmtRatio(ours / theirs)} MediaPipe's. Every start loads Node and the modules, compiles onnxruntime-web's 14 MB WASM, creates two sessions (the detector's refinement session only when a detection needs it) and loads the core and the SDM model (bin/aumotion.js raises V8's WASM tiering budget to 100 M, so that start-up code that runs once is not recompiled by the optimising compiler, a compile the process waited for at exit: one frame 1.09 → 0.72 s; \`--liftoff-only\` starts as fast but makes a 200-frame clip 20–35 % slower). Measured with \`node --cpu-prof\`: compiling the WASM takes ~60 ms (V8 compiles it lazily); onnxruntime-web's first InferenceSession, which initialises its runtime, ~0.3 s, nearly all of it onnxruntime's own code running in WASM (a second session: 10–30 ms; the AU model saved already optimised by onnxruntime and loaded with graph optimisation off: 30–50 ms less). Next: an onnxruntime-web build with only the operators our two models use (its reduced-operator build), or the first frame's detection and tracking started before the AU session is ready.`
       : `The per-frame cost is the larger part: ${fmtRatio(ours / theirs)} MediaPipe's.`);
 }
 
@@ -574,7 +601,8 @@ function report({ rows, chromium, cold, cli, startedAt, seconds, load0, load1 })
     const pooled = agreement(rows.flatMap((r) => r.pairs));
     L.push('## Summary', '');
     L.push(`- Whole frame, ours/MediaPipe (goal ≤ ${GOAL_FRAME}×): ${span(ratios(1))} with 1 thread, ${span(ratios(2))} with 2 threads over ${rows.length} clip(s): ${ok([...ratios(1), ...ratios(2)], GOAL_FRAME)}.`);
-    if (cold.ours1 && cold.mediapipe) L.push(`- Cold start, ours/MediaPipe (goal ≤ ${GOAL_COLD}×): ${fmtRatio(cold.ours1.coldMs / cold.mediapipe.coldMs)} with 1 thread (${fmt(cold.ours1.coldMs, 0)} vs ${fmt(cold.mediapipe.coldMs, 0)} ms), ${fmtRatio(cold.ours2.coldMs / cold.mediapipe.coldMs)} with 2 threads; download ${MB(cold.ours1.bytes)} vs ${MB(cold.mediapipe.bytes)}.`);
+    if (cold.ours1 && cold.mediapipe) L.push(`- Cold start, ours/MediaPipe (goal ≤ ${GOAL_COLD}×): ${fmtRatio(cold.ours1.coldMs / cold.mediapipe.coldMs)} with 1 thread (${fmt(cold.ours1.coldMs, 0)} vs ${fmt(cold.mediapipe.coldMs, 0)} ms), ${fmtRatio(cold.ours2.coldMs / cold.mediapipe.coldMs)} with 2 threads; download ${MB(cold.ours1.bytes)} vs ${MB(cold.mediapipe.bytes)}` +
+      (cold.oursBuilt && cold.mediapipeBuilt ? `; both pages built by vite (as the app ships): ${fmtRatio(cold.oursBuilt.coldMs / cold.mediapipeBuilt.coldMs)} (${fmt(cold.oursBuilt.coldMs, 0)} vs ${fmt(cold.mediapipeBuilt.coldMs, 0)} ms).` : '.'));
     if (pooled) L.push(`- Agreement with MediaPipe over ${pooled.frames} frames: AU MAE ${fmt(pooled.mae, 3)}, mean r ${fmt(pooled.r, 2)} over the ${pooled.activeAus} AUs that move; head yaw / pitch / roll MAE ${fmt(pooled.yaw, 1)}° / ${fmt(pooled.pitch, 1)}° / ${fmt(pooled.roll, 1)}°.`);
     L.push('- Where the time goes, and what would fix what misses: [Analysis](#analysis-generated-from-the-numbers-above).', '');
   }
@@ -596,17 +624,21 @@ function report({ rows, chromium, cold, cli, startedAt, seconds, load0, load1 })
 
     L.push('## Cold start, download, memory', '');
     L.push(`A fresh browser context (empty caches) per load; cold start = navigation start to the first frame's result (the first frame is fetched in parallel, as a camera would start); median of ${COLD_REPS} loads each. ` +
+      '"Production build" = the same page built by `vite build` (tests/bench/builtBenchPage.js), the way the app ships: each pipeline one chunk loaded by dynamic import, its WASM and models emitted beside it; the other rows load our source modules one import at a time, while MediaPipe\'s package is one bundled module either way. ' +
       'Bytes = what the pipeline fetched (the bench page, its module and the frames excluded), as served (uncompressed) and gzip -6 of the same files. ' +
       `Memory = peak over the first frame and ${COLD_FRAMES} more, minus an empty bench page holding the same frames: the JS heap's peak (\`performance.memory.usedJSHeapSize\`, unrounded, sampled after every frame, main thread) + the WebAssembly memories the page created (recorded by a hook on \`WebAssembly.Memory\`/\`instantiate\`; they never shrink, so their size is their peak). GPU memory (MediaPipe uploads each frame to a WebGL texture) and compiled code are not included.`, '');
     L.push('| pipeline | cold start ms | ready ms (models loaded) | ours/MediaPipe | downloaded | gzip | files | peak memory | WASM | JS heap | face on 1st frame |');
     L.push('|---|---|---|---|---|---|---|---|---|---|---|');
-    const coldRow = (label, c) => {
+    const coldRow = (label, c, reference = cold.mediapipe) => {
       if (!c) return `| ${label} | ${NA_MP} | | | | | | | | | |`;
-      const ratio = cold.mediapipe ? fmtRatio(c.coldMs / cold.mediapipe.coldMs) : NA_MP;
+      const ratio = reference ? fmtRatio(c.coldMs / reference.coldMs) : NA_MP;
       return `| ${label} | ${fmt(c.coldMs, 0)} | ${fmt(c.readyMs, 0)} | ${label.startsWith('MediaPipe') ? '' : ratio} | ${MB(c.bytes)} | ${MB(c.gzip)} | ${c.files.length} | ${MB(c.memory)} | ${MB(c.wasm)} | ${MB(c.heapPeak)} | ${c.faces}/${c.reps} |`;
     };
-    L.push(coldRow('ours, 1 thread', cold.ours1), coldRow('ours, 2 threads', cold.ours2), coldRow('MediaPipe Face Landmarker', cold.mediapipe), '');
-    for (const [label, c] of [['Ours (1 thread)', cold.ours1], ['MediaPipe', cold.mediapipe]]) if (c) L.push(`${label}, the median load: ${timelineText(c)}.`, '');
+    L.push(coldRow('ours, 1 thread', cold.ours1), coldRow('ours, 2 threads', cold.ours2), coldRow('MediaPipe Face Landmarker', cold.mediapipe),
+      coldRow('ours, 1 thread, production build', cold.oursBuilt, cold.mediapipeBuilt), coldRow('MediaPipe Face Landmarker, production build', cold.mediapipeBuilt), '');
+    for (const [label, c] of [['Ours (1 thread)', cold.ours1], ['MediaPipe', cold.mediapipe], ['Ours (1 thread), production build', cold.oursBuilt], ['MediaPipe, production build', cold.mediapipeBuilt]]) {
+      if (c) L.push(`${label}, the median load: ${timelineText(c)}.`, '');
+    }
     if (chromium.outside.length) L.push(`Requests to other hosts, aborted by the bench (nothing leaves the machine): ${chromium.outside.map((o) => `\`${o.request}\` (from: ${o.pages.join(', ')})`).join('; ')}. ${chromium.outside.some((o) => o.pages.includes('ours')) ? '' : 'Our cold pages made none.'}`, '');
     for (const [label, c] of [['ours', cold.ours1], ['MediaPipe', cold.mediapipe]]) {
       if (c) L.push(`${label} downloads: ${[...c.files].sort((a, b) => b.bytes - a.bytes).map((f) => `\`${f.path}\` ${MB(f.bytes)}`).join(', ')}.`, '');
@@ -765,7 +797,11 @@ async function main() {
     cold.ours1 = coldSummary(chromium.coldRuns.ours1, chromium.baseline);
     cold.ours2 = coldSummary(chromium.coldRuns.ours2, chromium.baseline);
     cold.mediapipe = coldSummary(chromium.coldRuns.mediapipe, chromium.baseline);
+    cold.oursBuilt = coldSummary(chromium.coldRuns.oursBuilt, chromium.baseline);
+    cold.mediapipeBuilt = coldSummary(chromium.coldRuns.mediapipeBuilt, chromium.baseline);
     cold.defaultWorkers = chromium.defaultRun.workers;
+    cold.compile = chromium.compile;
+    for (const [k, c] of Object.entries(cold.compile)) console.log(`compile ${k}: ${JSON.stringify(c)}`);
     if (chromium.errors.length) console.log('page errors:', chromium.errors.join(' | '));
     if (chromium.outside.length) console.log('blocked requests to other hosts:', chromium.outside.map((o) => `${o.request} (${o.pages.join(', ')})`).join(' | '));
     for (const [k, c] of Object.entries(cold)) if (c?.files) console.log(`downloads ${k}: ${c.files.map((f) => `${f.path} ${f.bytes}`).join(', ')}`);

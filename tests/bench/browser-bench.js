@@ -9,6 +9,7 @@
 // Our pipeline and MediaPipe are loaded with dynamic import() so that a cold page downloads only
 // what its own pipeline needs.
 import { stats, timeStages } from './stages.js';
+import { FIRST_FRAME_MARK } from './wasmCompileTrace.js';
 
 const MP_WASM = '/node_modules/@mediapipe/tasks-vision/wasm';
 
@@ -94,6 +95,7 @@ async function coldPage(q) {
     run = async (img, i) => { lm.detectForVideo(img, (i + 2) * 40); };
   }
   marks.firstFrame = performance.now();
+  performance.mark(FIRST_FRAME_MARK); // the end of the bench's compile trace
   heap.sample();
   // K frames more (the same frames for every pipeline and for the baseline), then memory.
   const images = imagesOf(await fetchBytes('/bench/cold.rgba'), w, h, more);
