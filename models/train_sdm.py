@@ -18,7 +18,6 @@ import zlib
 from pathlib import Path
 
 import numpy as np
-import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "tools"))
 sys.path.insert(0, str(Path(__file__).resolve().parent / "detector"))
@@ -197,6 +196,7 @@ def canonical_targets(mean, shapes, gts):
 
 def ridge(X, Y, holdout_mask):
     """Ridge regression with the penalty picked on held-out images; returns W (D x 136), bias."""
+    import torch  # here, not at the top: evaluate_detector.py and the gate's helpers need no torch
     Xt = torch.from_numpy(X)
     mx = Xt.mean(0)
     Yt = torch.from_numpy(Y)
@@ -330,7 +330,9 @@ def detector_fits(detector, model, mean, prior, rgb, gt):
     from detector_runtime import acquire_starts
     gray = np.ascontiguousarray(native.rgb_to_gray(np.ascontiguousarray(rgb)))
     out = []
-    for upright, roll in acquire_starts(detector(rgb)):
+    # Without the scale sweep's starts (added to the runtime after the shipped head was trained on
+    # these fits): the defaults rebuild the shipped model.
+    for upright, roll in acquire_starts(detector(rgb), scale_sweep=False):
         pred, _, init = acquire_fit(model, mean, gray, rolled_start(mean, np.array(upright, np.float32), roll, prior))
         out.append((gray, init, nme_outer_eye(pred, gt), centred_in(pred, gt)))
     return out
@@ -402,6 +404,7 @@ def train_confidence(model, pre_model, mean, grays, shapes, seed, patch, rgbs=()
         feats.append(last_stage_features(pre_model, mean, np.ascontiguousarray(im), init, patch))
         labels.append(0.0)
     X, y = np.array(feats), np.array(labels, np.float32)
+    import torch
     Xt = torch.from_numpy(X).double()
     mx = Xt.mean(0)
     Xc = Xt - mx
@@ -477,6 +480,7 @@ def main():
         return evaluate_existing(args)
     if args.retrain_confidence:
         return retrain_confidence(args)
+    import torch
     torch.set_num_threads(max(1, torch.get_num_threads()))
     t0 = time.time()
 

@@ -170,18 +170,26 @@ ACQUIRE_MIN_SCORE = 0.3   # weaker detections are not tried: the SDM gate alone 
 # 98.2 -> 98.7 %, no other set lower, no more false positives (evaluate_detector.py).
 ROLL_SWEEP = (0.6, -0.6, 0.3, -0.3, 1.0, -1.0)
 ROLL_SWEEP_MIN_SCORE = 0.5  # only a detection this sure gets them (each failing start costs three fits)
+# Sizes of the best detection's upright box for the very last starts (same centre and roll): the
+# refined box's side is ~13 % (sigma) off the 68-point box, and a start a fifth too small or too large
+# can fail where this one fits. Run only when every other start failed, gated like the roll sweep.
+# evaluate_detector.py's gated recall: dark 98.2 -> 98.7 %, faces/expressions 97.6 -> 97.7 %, faces/utkface
+# 99.2 -> 99.3 %, video 99.7 -> 100 %, no set lower, false positives unchanged; no face acquired in 255
+# face-free frames (photo windows and a face-free clip) that reach it.
+SCALE_SWEEP = (0.8, 0.9, 1.12, 1.25)
 
 
-def acquire_starts(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE):
+def acquire_starts(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE, scale_sweep=True):
     """SDM starts for FaceTracker.acquire, best first (web/src/faceDetector.js acquireStarts): each
     detection's upright box + roll; for the best one also its unrefined box + roll and its axis-aligned
     box upright (on landmarks/val these rescue profile, dark and rolled faces whose refined start fails),
     and last, when it scores ROLL_SWEEP_MIN_SCORE, its box at its roll + each ROLL_SWEEP (its roll
-    estimate is 30-80 deg off on some faces rolled 45 deg)."""
-    return [start for start, _ in acquire_starts_owned(dets, max_starts, min_score)]
+    estimate is 30-80 deg off on some faces rolled 45 deg), then its upright box scaled by each
+    SCALE_SWEEP at its own roll (`scale_sweep=False` leaves those out: the SDM's training data)."""
+    return [start for start, _ in acquire_starts_owned(dets, max_starts, min_score, scale_sweep)]
 
 
-def acquire_starts_owned(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE):
+def acquire_starts_owned(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE, scale_sweep=True):
     """acquire_starts() with the index (among the detections tried) of the detection each start is from."""
     out = []
     tried = [d for d in dets if d["score"] >= min_score]
@@ -197,6 +205,10 @@ def acquire_starts_owned(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE):
         for dr in ROLL_SWEEP:
             roll = tried[0]["roll"] + dr
             out.append(((with_upright(dict(tried[0], roll=roll))["upright"], roll), 0))
+        if scale_sweep:
+            x, y, w, h = tried[0]["upright"]
+            for k in SCALE_SWEEP:
+                out.append((([x + w * (1 - k) / 2, y + h * (1 - k) / 2, w * k, h * k], tried[0]["roll"]), 0))
     return out
 
 

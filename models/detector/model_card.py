@@ -70,7 +70,9 @@ def main():
           "three ways (refined start, unrefined start, its axis-aligned box upright: on landmarks/val this rescues "
           "profile, dark and rolled faces whose first start fails) and, when it scores at least "
           f"{R.ROLL_SWEEP_MIN_SCORE}, last at its roll {' and '.join(f'{d:+.1f}' for d in R.ROLL_SWEEP)} rad (its roll "
-          "estimate is 30-80° off on some faces rolled 45°); every start is fitted three times, each fit from the last "
+          "estimate is 30-80° off on some faces rolled 45°), then its upright box scaled by "
+          f"{' and '.join(f'{k:g}' for k in R.SCALE_SWEEP)} at its roll (the refined box's side is ~13 % off the "
+          "68-point box, σ: below); every start is fitted three times, each fit from the last "
           "one's similarity, and the first whose last fit passes the SDM's acquire threshold is kept "
           "(models/MODEL_CARD_sdm68.md).", ""]
     L += ["### Box prior (re-measured for this detector)",
@@ -204,6 +206,13 @@ GATED_AT_THRESHOLD_099 = {"lm_val": 0.9911, "lm_val_tight": 0.9911, "lm_val640":
                           "expr": 0.9647, "utk": 0.988, "video": 0.994}
 
 
+# ... and after that, at the acquire threshold bounded by off-face fits (0.92), before the scale sweep
+# (commit 44bdda3).
+GATED_BEFORE_SCALE_SWEEP = {"lm_val": 0.9955, "lm_val_tight": 0.9911, "lm_val640": 1.0, "lm_val_small": 0.9821,
+                            "lm_val_rot": 0.9911, "lm_val_dark": 0.9821, "lm_val_tight_dark": 0.9866, "lm_val_yaw": 1.0,
+                            "expr": 0.9764, "utk": 0.992, "video": 0.997}
+
+
 def measured_gated(m):
     """{set: our recall after the SDM gate} of the evaluated sets."""
     return {k: r["ours"]["recall_sdm_gated"] for k, r in m["sets"].items() if "recall_sdm_gated" in r.get("ours", {})}
@@ -223,7 +232,9 @@ def gated_shortfall(m):
             "stages were trained on this detector's own starts (models/MODEL_CARD_sdm68.md; before, upright starts in a "
             "box as noisy as Haar's), gated recall " + before_after(GATED_BEFORE_SDM_STARTS, GATED_AT_THRESHOLD_099)
             + f"; with the acquire threshold bounded by off-face fits instead of near misses (0.99 → "
-            f"{m['sdm_acquire_threshold']:.2f}, models/MODEL_CARD_sdm68.md), it " + before_after(GATED_AT_THRESHOLD_099, measured_gated(m))
+            f"{m['sdm_acquire_threshold']:.2f}, models/MODEL_CARD_sdm68.md), it " + before_after(GATED_AT_THRESHOLD_099, GATED_BEFORE_SCALE_SWEEP)
+            + f"; with the scale sweep ({len(R.SCALE_SWEEP)} more starts for a detection whose other starts all fail), it "
+            + before_after(GATED_BEFORE_SCALE_SWEEP, measured_gated(m))
             + ". What is left (face by face, `evaluate_detector.SdmGate`): on faces/expressions and faces/utkface most "
             "misses are fits 5–15 % off the teacher's points scored under the threshold; on the rolled copies, starts "
             "whose roll is 30–60° off; on the tight crops, faces the detector does not propose. "

@@ -54,6 +54,12 @@ export const ACQUIRE_MIN_SCORE = 0.3;
 export const ROLL_SWEEP = [0.6, -0.6, 0.3, -0.3, 1.0, -1.0];
 /** Only a detection this sure gets the roll sweep (each failing start costs three fits). */
 export const ROLL_SWEEP_MIN_SCORE = 0.5;
+/**
+ * Sizes of the best detection's upright box for the very last starts (same centre and roll), after the
+ * roll sweep and gated like it: the refined box's side is ~13 % (sigma) off the 68-point box, and a
+ * start a fifth too small or too large can fail where one of these fits (models/MODEL_CARD_detector.md).
+ */
+export const SCALE_SWEEP = [0.8, 0.9, 1.12, 1.25];
 
 /**
  * SDM starts for FaceTracker.acquire(), best first (detections scoring at least ACQUIRE_MIN_SCORE): each detection's upright box and roll; for the best
@@ -61,7 +67,9 @@ export const ROLL_SWEEP_MIN_SCORE = 0.5;
  * rescue profile, dark and rolled faces whose refined start fails the SDM gate), and last, when it
  * scores ROLL_SWEEP_MIN_SCORE, its box at its roll + each ROLL_SWEEP (on the rolled copies of
  * landmarks/val through the pipeline: 27 of 224 faces missed without, 15 with ±0.6; evaluate_detector.py's
- * gated recall on them 93.3 % with ±0.6, 95.1 % with all six). The Python twin is
+ * gated recall on them 93.3 % with ±0.6, 95.1 % with all six), then its upright box scaled by each
+ * SCALE_SWEEP at its roll. Each start that fails costs three fits, so these only run on frames where
+ * every earlier start failed (no face, or a hard one). The Python twin is
  * models/detector/detector_runtime.py acquire_starts().
  * @param {{ upright: number[], roll: number, box: number[], score: number, refined?: boolean, first?: { box: number[], roll: number } }[]} detections
  * @returns {{ upright: number[], roll: number }[]}
@@ -81,6 +89,8 @@ export function acquireStarts(detections, maxStarts = 6, minScore = ACQUIRE_MIN_
   const starts = out.slice(0, maxStarts);
   if (ds.length && ds[0].score >= ROLL_SWEEP_MIN_SCORE) {
     for (const dr of ROLL_SWEEP) starts.push({ upright: uprightOf(ds[0].box, ds[0].roll + dr), roll: ds[0].roll + dr });
+    const [x, y, w, h] = ds[0].upright;
+    for (const k of SCALE_SWEEP) starts.push({ upright: [x + (w * (1 - k)) / 2, y + (h * (1 - k)) / 2, w * k, h * k], roll: ds[0].roll });
   }
   return starts;
 }
