@@ -558,7 +558,7 @@ function analysis(rows, cold, chromium) {
       if (k) {
         out.push(`- **Compiling onnxruntime-web's code as it first runs** (one traced load of the production page, until the first frame; tracing slows a load, so these are shares, not the medians above): V8 compiled ${k.lazyCount} WASM functions lazily on the page's thread, ${fmt(k.lazyMs, 0)} ms (the largest alone ${fmt(k.largest?.ms, 0)} ms), and its optimising compiler spent ${fmt(k.topTierMs, 0)} ms of CPU on ${k.topTierThreads} background thread(s) recompiling the code that ran longest, on the same ${cpus().length} cores` +
           (km ? `; MediaPipe's page: ${km.lazyCount} functions, ${fmt(km.lazyMs, 0)} ms lazily, ${fmt(km.topTierMs, 0)} ms optimising` : '') +
-          '. Most of ours is onnxruntime\'s one-time initialisation and its first session, code that runs once: a page cannot set V8\'s tiering (the CLI does), so less code to run (the reduced-operator build, a model saved already optimised so that session creation skips the graph rewrites) is what shortens it.');
+          `. Our own core is ${MB(c.files.find((f) => /aumotion_core.*\.wasm$/.test(f.path))?.bytes)} of the WASM the page compiles, onnxruntime-web ${MB(c.files.find((f) => /ort-wasm.*\.wasm$/.test(f.path))?.bytes)}: the lazy compiles are mostly onnxruntime's initialisation and first session, code that runs once. A page cannot set V8's tiering (the CLI does), so less code to run (the reduced-operator build, a model saved already optimised so that session creation skips the graph rewrites) is what shortens it.`);
       }
       out.push('');
     }

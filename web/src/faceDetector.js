@@ -68,8 +68,8 @@ export const SCALE_SWEEP = [0.8, 0.9, 1.12, 1.25];
  * scores ROLL_SWEEP_MIN_SCORE, its box at its roll + each ROLL_SWEEP (on the rolled copies of
  * landmarks/val through the pipeline: 27 of 224 faces missed without, 15 with ±0.6; evaluate_detector.py's
  * gated recall on them 93.3 % with ±0.6, 95.1 % with all six), then its upright box scaled by each
- * SCALE_SWEEP at its roll. Each start that fails costs three fits, so these only run on frames where
- * every earlier start failed (no face, or a hard one). The Python twin is
+ * SCALE_SWEEP at its roll. The tracker keeps the first start that passes, so the sweeps run only on
+ * frames where every earlier start failed (no face, or a hard one); each failing start costs three fits. The Python twin is
  * models/detector/detector_runtime.py acquire_starts().
  * @param {{ upright: number[], roll: number, box: number[], score: number, refined?: boolean, first?: { box: number[], roll: number } }[]} detections
  * @returns {{ upright: number[], roll: number }[]}
