@@ -26,7 +26,7 @@ import { ROOT, SHARED, HAVE_SHARED, HAVE_FFMPEG, faceFrames } from '../helpers/f
 import { HAVE_CHROMIUM, CHROMIUM_ARGS, IMPORT_MAP, serveRepo, launchChromium } from '../helpers/browser.js';
 import { stats, timeStages } from './stages.js';
 import { loadClip, measureThroughput } from '../../web/src/node/throughput.js';
-import { cliBenchMissing, cliTable, measureCliVsMediapipe } from './cli_vs_mediapipe.mjs';
+import { cliBenchMissing, cliTable, measureCliVsMediapipe, pythonMediapipeVersion } from './cli_vs_mediapipe.mjs';
 import { auResponseSection, loadEval } from './auResponseSection.js';
 import { buildBenchPage } from './builtBenchPage.js';
 import { startWasmTrace } from './wasmCompileTrace.js';
@@ -367,11 +367,6 @@ const fmtRatio = (v) => (v == null ? 'n/a' : `${v.toFixed(2)}×`);
 const MB = (b) => (b == null ? 'n/a' : Math.abs(b) >= 2 ** 20 / 10 ? `${(b / 2 ** 20).toFixed(1)} MB` : `${(b / 1024).toFixed(1)} KB`);
 const median = (xs) => { const s = xs.filter((v) => v != null).sort((a, b) => a - b); return s.length ? s[s.length >> 1] : null; };
 const fps = (s) => (s?.mean ? 1000 / s.mean : null);
-/** The Python mediapipe the CLI comparison runs (tests/bench/mediapipe_video.py), or why there is none. */
-function pythonMediapipeVersion() {
-  const r = spawnSync('python3', ['-c', 'import mediapipe; print(mediapipe.__version__)'], { encoding: 'utf8' });
-  return r.status === 0 ? r.stdout.trim() : 'not installed';
-}
 const pkgVersion = (name) => { try { return JSON.parse(readFileSync(join(ROOT, 'node_modules', name, 'package.json'), 'utf8')).version; } catch { return 'not installed'; } };
 
 function coldSummary(runs, baseline) {
@@ -595,7 +590,7 @@ function report({ rows, chromium, cold, cli, startedAt, seconds, load0, load1 })
   L.push(`| machine | ${cpus()[0]?.model ?? 'cpu'}, ${cpus().length} cores, ${Math.round(totalmem() / 2 ** 30)} GiB, Linux ${release()}; load average ${load0.map((v) => v.toFixed(2)).join(' ')} at start, ${load1.map((v) => v.toFixed(2)).join(' ')} at the end (the cores are shared: every number is a median) |`);
   L.push(`| browser | ${chromium ? `headless Chromium ${chromium.version} (playwright-core ${pkgVersion('playwright-core')}), flags \`${[...CHROMIUM_ARGS, ...MEMORY_ARGS].join(' ')}\`; pages cross-origin isolated (COOP/COEP) so onnxruntime-web can use threads` : 'n/a (no Chromium)'} |`);
   L.push(`| Node | ${process.version} |`);
-  L.push(`| packages | onnxruntime-web ${pkgVersion('onnxruntime-web')}, @mediapipe/tasks-vision ${pkgVersion('@mediapipe/tasks-vision')}, three ${pkgVersion('three')}; for the CLI comparison, Python mediapipe ${pythonMediapipeVersion()} |`);
+  L.push(`| packages | onnxruntime-web ${pkgVersion('onnxruntime-web')}, @mediapipe/tasks-vision ${pkgVersion('@mediapipe/tasks-vision')}, three ${pkgVersion('three')}; for the CLI comparison, Python mediapipe ${pythonMediapipeVersion() ?? 'not installed'} |`);
   L.push(`| MediaPipe | ${HAVE_MP ? 'Face Landmarker, `../shared/data/teacher/face_landmarker.task`, `delegate: \'CPU\'`, `runningMode: \'VIDEO\'`, `numFaces: 1`, blendshapes and transformation matrix on, `detectForVideo(ImageData, t)`; its WASM (`node_modules/@mediapipe/tasks-vision/wasm`) is single-threaded only' : NA_MP} |`);
   L.push(`| frames | ${rows.map((r) => `${r.name} (${r.frames} frames, ${fmt(r.fps, 2)} fps)`).join('; ')}: ${rows[0]?.synthetic ? 'made once from a face-api demo photo (pan, zoom, roll)' : 'decoded once with ffmpeg'}, ${W}×${H} RGBA (clips letterboxed), served raw; both pipelines get the same \`ImageData\` |`);
   L.push('| command | `npm run bench` (smoke run: `npm run bench -- --quick`, writes nothing) |', '');

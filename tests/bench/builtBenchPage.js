@@ -5,13 +5,11 @@
 // graph, not the pipelines: the bench reports both.
 //
 //   const { routes, page, scaffold } = await buildBenchPage(html);  // routes for serveRepo
-import { mkdtempSync, readFileSync, readdirSync, rmSync, statSync } from 'node:fs';
-import { tmpdir } from 'node:os';
 import { join, relative } from 'node:path';
 import { ROOT } from '../helpers/fixtures.js';
 
 /** Where the built page is served. */
-export const BUILT_BASE = '/app/';
+const BUILT_BASE = '/app/';
 
 /**
  * @param {string} html the bench page with its import map filled in (a build resolves bare imports
@@ -22,38 +20,25 @@ export const BUILT_BASE = '/app/';
  */
 export async function buildBenchPage(html) {
   const { build } = await import('vite');
-  const outDir = mkdtempSync(join(tmpdir(), 'aumotion-bench-app-'));
-  try {
-    const source = join(ROOT, 'tests', 'bench', 'browser-bench.html');
-    const out = await build({
-      configFile: false,
-      root: ROOT,
-      base: BUILT_BASE,
-      logLevel: 'error', // its warnings are the Node-only imports (node:fs) that the browser never takes
-      plugins: [{
-        name: 'aumotion-bench-page',
-        // The page's text as the bench serves it, but no import map: the build resolves packages.
-        transformIndexHtml: { order: 'pre', handler: () => html.replace(/<script type="importmap">[^<]*<\/script>\n?/, '') },
-      }],
-      publicDir: false,
-      build: { outDir, emptyOutDir: true, target: 'es2022', assetsInlineLimit: 0, rollupOptions: { input: source } },
-    });
-    const outputs = (Array.isArray(out) ? out : [out]).flatMap((o) => o.output);
-    const entry = outputs.filter((o) => o.type === 'chunk' && o.isEntry).map((o) => BUILT_BASE + o.fileName);
-    const routes = {};
-    for (const file of walk(outDir)) routes[BUILT_BASE + relative(outDir, file).split('\\').join('/')] = readFileSync(file);
-    const page = BUILT_BASE + relative(ROOT, source).split('\\').join('/');
-    if (!routes[page]) throw new Error(`vite build wrote no ${page}`);
-    return { routes, page, scaffold: new Set([page, ...entry]) };
-  } finally {
-    rmSync(outDir, { recursive: true, force: true });
-  }
-}
-
-function* walk(dir) {
-  for (const name of readdirSync(dir)) {
-    const p = join(dir, name);
-    if (statSync(p).isDirectory()) yield* walk(p);
-    else yield p;
-  }
+  const source = join(ROOT, 'tests', 'bench', 'browser-bench.html');
+  const out = await build({
+    configFile: false,
+    root: ROOT,
+    base: BUILT_BASE,
+    logLevel: 'error', // its warnings are the Node-only imports (node:fs) that the browser never takes
+    plugins: [{
+      name: 'aumotion-bench-page',
+      // The page's text as the bench serves it, but no import map: the build resolves packages.
+      transformIndexHtml: { order: 'pre', handler: () => html.replace(/<script type="importmap">[^<]*<\/script>\n?/, '') },
+    }],
+    publicDir: false,
+    build: { write: false, target: 'es2022', assetsInlineLimit: 0, rollupOptions: { input: source } },
+  });
+  const outputs = (Array.isArray(out) ? out : [out]).flatMap((o) => o.output);
+  const routes = {};
+  for (const o of outputs) routes[BUILT_BASE + o.fileName] = Buffer.from(o.type === 'chunk' ? o.code : o.source);
+  const page = BUILT_BASE + relative(ROOT, source).split('\\').join('/');
+  if (!routes[page]) throw new Error(`vite build made no ${page}`);
+  const entry = outputs.filter((o) => o.type === 'chunk' && o.isEntry).map((o) => BUILT_BASE + o.fileName);
+  return { routes, page, scaffold: new Set([page, ...entry]) };
 }

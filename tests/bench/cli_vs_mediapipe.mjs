@@ -15,10 +15,15 @@ import { ROOT } from '../helpers/fixtures.js';
 import { decodeArgs } from '../../web/src/node/ffmpegSource.js';
 import { stats } from './stages.js';
 
+/** The version of the python3 mediapipe the comparison runs (it needs opencv too), or null without them. */
+export function pythonMediapipeVersion() {
+  const r = spawnSync('python3', ['-c', 'import cv2, mediapipe; print(mediapipe.__version__)'], { encoding: 'utf8' });
+  return r.status === 0 ? r.stdout.trim() : null;
+}
+
 /** Why the comparison cannot run here (python3 with mediapipe and opencv), or null. */
 export function cliBenchMissing() {
-  const r = spawnSync('python3', ['-c', 'import mediapipe, cv2'], { stdio: 'ignore' });
-  return r.status === 0 ? null : 'needs python3 with mediapipe and opencv-python (pip install mediapipe==1.2.2 opencv-python-headless)';
+  return pythonMediapipeVersion() ? null : 'needs python3 with mediapipe and opencv-python (pip install mediapipe==1.2.2 opencv-python-headless)';
 }
 
 function timed(cmd, argv) {

@@ -41,11 +41,9 @@ export function summarise(events) {
   const largest = lazy.reduce((a, e) => (!a || e.dur > a.dur ? e : a), null);
   // Top-tier units nest inside ExecuteCompilationUnits: count the TopTierCompilation spans alone.
   const topTier = before.filter((e) => e.name === 'wasm.TopTierCompilation');
-  const validate = before.filter((e) => e.name === 'wasm.ValidateFunctionsStreaming');
   return {
     lazyMs: sum(lazy), lazyCount: lazy.length,
     largest: largest ? { ms: largest.dur / 1000, func: largest.args?.func_index ?? null } : null,
     topTierMs: sum(topTier), topTierThreads: new Set(topTier.map((e) => `${e.pid}:${e.tid}`)).size,
-    validateMs: sum(validate),
   };
 }
