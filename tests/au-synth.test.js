@@ -7,10 +7,10 @@
 // synth head's targets: every Face Unit the labels need, identity targets, eye motions.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { existsSync } from 'node:fs';
+import { existsSync, readFileSync } from 'node:fs';
 import { join } from 'node:path';
 import { AU_NAMES, arkitShapesOf } from '../web/src/auNames.js';
-import { DENSE_FROM, labelsOf, trainSpecs, valSpecs } from '../models/au/synth/render_synth.js';
+import { DENSE_FROM, WRINKLES_FROM, labelsOf, trainSpecs, valSpecs } from '../models/au/synth/render_synth.js';
 import { EXPRESSION_UNITS } from '../models/au/synth/build_synth_head.js';
 import { ROOT } from './helpers/fixtures.js';
 
@@ -67,6 +67,34 @@ test('dense training specs (from DENSE_FROM on): many AUs at once, each about as
   assert.ok(mean > 4 && mean < 8, `${mean.toFixed(2)} AUs on per render`);
   // each AU on in 8-40 % of the renders (exclusions make cheekPuff and mouthFrown the rarest), 6 % in the sparse ones
   for (const [k, n] of active.entries()) assert.ok(n >= 0.08 * dense.length && n <= 0.4 * dense.length, `${AU_NAMES[k]} on in ${n} of ${dense.length}`);
+});
+
+test('crease specs (from WRINKLES_FROM on): a depth per render, a quarter none; the renders before them unchanged', () => {
+  const all = trainSpecs(WRINKLES_FROM + 800, 1, TARGETS), creased = all.slice(WRINKLES_FROM);
+  // the crease draws come after every other draw of a render, so the renders before WRINKLES_FROM (the set
+  // the model before them was trained on) keep their specs: checked when they came, sha1 of the first 38,000 specs
+  assert.ok(all.slice(0, WRINKLES_FROM).every((s) => !('wrinkles' in s)));
+  const none = creased.filter((s) => s.wrinkles.strength === 0).length;
+  assert.ok(none > 0.18 * creased.length && none < 0.32 * creased.length, `${none} of ${creased.length} without creases`);
+  for (const { wrinkles: w, i } of creased) {
+    assert.ok(w.strength === 0 || (w.strength >= 0.3 && w.strength <= 1.2), `render ${i}: strength ${w.strength}`);
+    assert.ok(w.slope >= 0.2 && w.slope <= 0.7 && w.crease >= 0.15 && w.crease <= 0.5, `render ${i}: ${JSON.stringify(w)}`);
+    assert.ok(w.rest >= 0 && w.rest <= 0.2 && (w.strength > 0 || w.rest === 0), `render ${i}: resting creases ${w.rest}`);
+  }
+});
+
+test('the renderer creases only Face Units the head has', () => {
+  const html = readFileSync(join(ROOT, 'models', 'au', 'synth', 'render.html'), 'utf8');
+  const table = html.slice(html.indexOf('const CREASES = ['), html.indexOf('];', html.indexOf('const CREASES = [')));
+  const units = [...table.matchAll(/\['(\w+)', (\d)/g)].map((m) => [m[1], Number(m[2])]);
+  assert.ok(units.length >= 12, `${units.length} creases`);
+  for (const [u, kind] of units) {
+    assert.ok(EXPRESSION_UNITS.includes(u), `crease on ${u}, not a Face Unit of the head`);
+    assert.ok(kind >= 0 && kind < 4, `${u}: crease kind ${kind}`);
+  }
+  for (const au of ['noseSneer', 'browDownLeft', 'browDownRight', 'mouthPucker', 'mouthFrown']) {
+    for (const u of arkitShapesOf(au)) assert.ok(units.some(([n]) => n === u), `${u} folds no skin`);
+  }
 });
 
 test('validation specs: per identity, one ramp 0 -> 1 -> 0 per AU with every other AU at 0', () => {

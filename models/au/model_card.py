@@ -112,6 +112,11 @@ def render_mix(m):
     if dense:
         text += (f" and {dense:,} dense ones (each AU on independently with p = 0.3, ~5.6 at once, so each is set in"
                  " about a quarter of them and no two are tied as on real faces)")
+    creases = m.get("synthetic_crease_renders")
+    if creases:
+        text += (f"; the last {creases:,} of the dense ones also fold the skin where real faces crease (lines across the nose"
+                 " for noseSneer, between the brows for browDown, on the forehead for a brow raise, across the lips for a pucker,"
+                 " crow's feet for the squints; a quarter of them none, the rest at a random depth)")
     return text
 
 

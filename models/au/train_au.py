@@ -149,16 +149,19 @@ def metrics(pred, y, train_mean):
 
 
 def render_mix():
-    """How the synthetic training set was rendered, for the model card: the renders made and the index
-    from which render_synth.js draws dense expressions (its DENSE_FROM, the one place it is set)."""
+    """How the synthetic training set was rendered, for the model card: the renders made and the indices
+    from which render_synth.js draws dense expressions and skin creases (its DENSE_FROM and WRINKLES_FROM,
+    the one place each is set)."""
     log = ROOT / ".cache" / "au" / "synth" / "train" / "build_log.json"
     renders = json.loads(log.read_text())["renders"] if log.exists() else None
-    found = re.search(r"export const DENSE_FROM = (\d+);", (HERE / "synth" / "render_synth.js").read_text())
-    dense_from = int(found.group(1)) if found else None
-    if renders is None or dense_from is None:
+    source = (HERE / "synth" / "render_synth.js").read_text()
+    bounds = [re.search(rf"export const {name} = (\d+);", source) for name in ("DENSE_FROM", "WRINKLES_FROM")]
+    if renders is None or not all(bounds):
         return {}
+    dense_from, creases_from = (int(b.group(1)) for b in bounds)
     return {"synthetic_renders": renders, "synthetic_sparse_renders": min(renders, dense_from),
-            "synthetic_dense_renders": max(0, renders - dense_from)}
+            "synthetic_dense_renders": max(0, renders - dense_from),
+            "synthetic_crease_renders": max(0, renders - creases_from)}
 
 
 def export_onnx(model, path):

@@ -14,7 +14,8 @@
 // brow, eye and ear modifiers), expressions drawn per sample (the first DENSE_FROM: neutral, one AU, or a few at once;
 // after them: many AUs at once, each independently,
 // plus "nuisance" ARKit shapes we do not output, such as mouthFunnel or eyeSquint, so that the net
-// learns that they are not our AUs), skin, light, pose, framing, background, degradation.
+// learns that they are not our AUs), skin, light, pose, framing, background, degradation, and from
+// WRINKLES_FROM on skin creases where the expression folds the skin (render.html, CREASES).
 // Val: identities from another seed range; for each of the 24 AUs a ramp 0 -> 1 -> 0 with
 // everything else neutral and the head moving a little (the one-AU-at-a-time test).
 import { appendFileSync, existsSync, mkdirSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
@@ -170,13 +171,28 @@ function sampleLook(r, { still = false } = {}) {
 // Renders from this index on draw dense expressions: the first 18,000 (sparse) are the set the
 // previous model was trained on, and stay byte-identical.
 export const DENSE_FROM = 18000;
+// Renders from this index on also draw skin creases (render.html, CREASES): the first 38,000 are the
+// set the model before them was trained on, and stay byte-identical (the crease draws come after
+// every other draw of a render, and a render without them runs the shader it ran before).
+export const WRINKLES_FROM = 38000;
+
+/**
+ * How strongly this render folds the skin where its shapes move it (a quarter none: young, smooth skin),
+ * and how deep every crease is at rest (half of them faint lines whatever the expression, as older faces).
+ */
+function sampleWrinkles(r) {
+  const strength = r() < 0.25 ? 0 : uniform(r, 0.3, 1.2), slope = uniform(r, 0.2, 0.7), crease = uniform(r, 0.15, 0.5);
+  return { strength, slope, crease, rest: strength > 0 && r() < 0.5 ? uniform(r, 0, 0.2) : 0 };
+}
 
 export function trainSpecs(count, seed, targets) {
   return Array.from({ length: count }, (_, i) => {
     const r = rng(seed + i * 7919);
     const identity = sampleIdentity(r, targets);
     const expression = i >= DENSE_FROM ? sampleDenseExpression(r) : sampleExpression(r);
-    return { i, identity: seed + i, ramp_au: -1, ramp_weight: 0, ...sampleLook(r), weights: { ...identity, ...expression }, labels: labelsOf(expression) };
+    const look = sampleLook(r);
+    const wrinkles = i >= WRINKLES_FROM ? { wrinkles: sampleWrinkles(r) } : {};
+    return { i, identity: seed + i, ramp_au: -1, ramp_weight: 0, ...look, ...wrinkles, weights: { ...identity, ...expression }, labels: labelsOf(expression) };
   });
 }
 
