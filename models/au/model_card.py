@@ -116,7 +116,8 @@ def render_mix(m):
     if creases:
         text += (f"; the last {creases:,} of the dense ones also fold the skin where real faces crease (lines across the nose"
                  " for noseSneer, between the brows for browDown, on the forehead for a brow raise, across the lips for a pucker,"
-                 " crow's feet for the squints; a quarter of them none, the rest at a random depth)")
+                 " down from the mouth corners for mouthFrown, crow's feet for the squints; a quarter of them none, the rest at a"
+                 " random depth, half of those with faint lines at rest)")
     return text
 
 
