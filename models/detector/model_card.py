@@ -238,7 +238,9 @@ def gated_shortfall(m):
             + ". What is left (face by face, `evaluate_detector.SdmGate`): on faces/expressions and faces/utkface most "
             "misses are fits 5–15 % off the teacher's points scored under the threshold; on the rolled copies, starts "
             "whose roll is 30–60° off; on the tight crops, faces the detector does not propose. "
-            "Next: a landmark-refinement CNN, or SDM training data beyond 300-W (small, tight, expressive faces).")
+            "Next: a landmark-refinement CNN, or SDM training data beyond 300-W (small, tight, expressive faces): the SDM "
+            "trained on 2,000 teacher-labelled photos too (`train_sdm.py --teacher-faces expr,utk`) raised expr to 98.5 % and "
+            "utk to 99.7 % at the same threshold but lost rolled and dark faces (models/MODEL_CARD_sdm68.md), so it is not shipped.")
 
 
 def before_after(before, after):
