@@ -495,10 +495,7 @@ def main():
     det_prior, det_noise, det_stats = detector_prior(mean, grays, shapes)
     # The mean shape and both box priors stay those of the hand labels; the teacher's faces only add
     # training fits (stages and confidence head).
-    if args.teacher_faces:
-        tg, ts, trgb = teacher_faces(args.teacher_faces.split(","), args.teacher_per_set)
-        grays, shapes, rgbs = grays + tg, shapes + ts, rgbs + trgb
-        print(f"+ {len(tg)} teacher-labelled faces ({args.teacher_faces})", flush=True)
+    grays, shapes, rgbs = with_teacher_faces(args, grays, shapes, rgbs)
     # Box-init noise: the detector's measured spread (centre, log-scale), with a floor.
     box_noise = (max(0.06, float(det_noise[0])), max(0.06, float(det_noise[1])))
     print("box noise (centre, log-scale):", box_noise, "detector:", det_stats, flush=True)
@@ -560,21 +557,21 @@ def main():
     print(json.dumps(metrics, indent=2))
 
 
-def teacher_faces(sets, per_set):
-    """Photos of the detector's sets (`expr`, `utk`), training split only, with one face the teacher
-    found: its 478 points mapped to the 68 (models/detector/mp68.py; mapped-68 NME 0.036 against the
-    hand labels of landmarks/val). Every k-th by id, `per_set` of each. -> (grays, shapes, rgbs)"""
-    import pickle
-    from common import CACHE, read_rgb
+def with_teacher_faces(args, grays, shapes, rgbs):
+    """The training faces plus, with --teacher-faces, photos of the detector's sets (`expr`, `utk`),
+    training split only, with one face the teacher found: its 478 points mapped to the 68
+    (models/detector/mp68.py; mapped-68 NME 0.036 against the hand labels of landmarks/val). Every
+    k-th by id, --teacher-per-set of each. -> (grays, shapes, rgbs)"""
+    if not args.teacher_faces:
+        return grays, shapes, rgbs
+    from common import load_labels, read_rgb
     from mp68 import mp_to_68
-    grays, shapes, rgbs = [], [], []
-    for name in sets:
-        path = CACHE / "labels" / f"{name}.pkl"
-        if not path.exists():
-            raise SystemExit(f"{path} not found: run python3 models/detector/teacher_labels.py first")
-        items = sorted((it for it in pickle.load(open(path, "rb")) if it["split"] == "train" and len(it["teacher"]) == 1),
+    grays, shapes, rgbs = list(grays), list(shapes), list(rgbs)
+    added = 0
+    for name in args.teacher_faces.split(","):
+        items = sorted((it for it in load_labels(name) if it["split"] == "train" and len(it["teacher"]) == 1),
                        key=lambda it: it["id"])
-        for it in items[::max(1, len(items) // per_set)][:per_set]:
+        for it in items[::max(1, len(items) // args.teacher_per_set)][:args.teacher_per_set]:
             pts = mp_to_68(it["teacher"][0])
             if np.linalg.norm(pts[36] - pts[45]) < 16:
                 continue
@@ -582,6 +579,8 @@ def teacher_faces(sets, per_set):
             grays.append(np.ascontiguousarray(native.rgb_to_gray(rgb)))
             shapes.append(pts)
             rgbs.append(rgb)
+            added += 1
+    print(f"+ {added} teacher-labelled faces ({args.teacher_faces})", flush=True)
     return grays, shapes, rgbs
 
 
@@ -591,9 +590,7 @@ def retrain_confidence(args):
     if serialise(mean, [gt_prior, det_prior], stages, NO_CONF)[:-4 - (4 * 4 + 4 * 68 * 128)] != data[:-4 - (4 * 4 + 4 * 68 * 128)]:
         raise SystemExit("parse_model/serialise round trip failed")
     grays, shapes, _, rgbs = load_set("train", args.limit, colour=True)
-    if args.teacher_faces:
-        tg, ts, trgb = teacher_faces(args.teacher_faces.split(","), args.teacher_per_set)
-        grays, shapes, rgbs = grays + tg, shapes + ts, rgbs + trgb
+    grays, shapes, rgbs = with_teacher_faces(args, grays, shapes, rgbs)
     model = native.Model(serialise(mean, [gt_prior, det_prior], stages, NO_CONF))
     pre_model = native.Model(serialise(mean, [gt_prior, det_prior], stages[:-1], NO_CONF))
     conf, counts = train_confidence(model, pre_model, mean, grays, shapes, args.seed, stages[-1]["patch"], rgbs, gt_prior)

@@ -20,6 +20,16 @@ VIDEO_EVAL_CLIPS = [
 ]
 
 
+def load_labels(name):
+    """The teacher labels of one set (`teacher_labels.py`'s cache): a list of dicts with id, path, split, teacher, ..."""
+    import pickle
+    path = CACHE / "labels" / f"{name}.pkl"
+    if not path.exists():
+        raise SystemExit(f"{path} not found: run python3 models/detector/teacher_labels.py first")
+    with open(path, "rb") as f:
+        return pickle.load(f)
+
+
 def is_eval(name, frac=5):
     """Deterministic evaluation split for the face sets: 1 in `frac` file names (by MD5) is held out."""
     return int(hashlib.md5(name.encode()).hexdigest()[:8], 16) % frac == 0

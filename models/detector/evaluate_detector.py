@@ -26,7 +26,6 @@ prior (Haar) as faceTracker.fitBox does, rotated by our roll estimate.
 import argparse
 import json
 import math
-import pickle
 import struct
 import sys
 import time
@@ -39,7 +38,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE.parent / "tools"))
-from common import CACHE, ROOT, SHARED, read_rgb, rolled_copy, tight_crop  # noqa: E402
+from common import ROOT, SHARED, load_labels, read_rgb, rolled_copy, tight_crop  # noqa: E402
 from detector_runtime import OnnxDetector, acquire_starts_owned  # noqa: E402
 from mp68 import mp_to_68, pick_face  # noqa: E402
 
@@ -90,10 +89,6 @@ def face_free_frame():
     ok, bgr = cap.read()
     cap.release()
     return cv2.resize(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), (640, 480))
-
-
-def load_labels(name):
-    return pickle.load(open(CACHE / "labels" / f"{name}.pkl", "rb"))
 
 
 def build_sets(names):
