@@ -11,7 +11,8 @@ import { spawnSync } from 'node:child_process';
 import { join } from 'node:path';
 import jpeg from 'jpeg-js';
 import { PNG } from 'pngjs';
-import { createFaceDetector, detectorInputSize, acquireStarts } from '../web/src/faceDetector.js';
+import { createFaceDetector, detectorInputSize, acquireStarts, ZOOM_OUT } from '../web/src/faceDetector.js';
+import { createAumotion } from '../web/src/pipeline.js';
 import { createFaceTracker } from '../web/src/faceTracker.js';
 import { ROOT, warpFrame, HAVE_FFMPEG, SKIP_FFMPEG } from './helpers/fixtures.js';
 import { crop, tightCrop, iou, hits, lcg, darken } from './helpers/faceImages.js';
@@ -169,11 +170,13 @@ test('no face acquired in face-free images: noise, gradients, photo regions with
   const found = [], acquired = [];
   let raw = 0;
   for (const [name, f] of frames) {
-    const dets = await detector.detect(f.data, f.width, f.height);
-    raw += dets.length;
-    if (dets.length) found.push(`${name}: ${dets.map((d) => d.score.toFixed(2)).join(',')}`);
-    tracker.reset();
-    if (!tracker.track(f.data, f.width, f.height).face && dets.length && tracker.acquire(null, f.width, f.height, acquireStarts(dets)).face) acquired.push(name);
+    for (const zoomOut of [1, ZOOM_OUT]) { // both passes: the pipeline runs the zoomed-out one when the plain one finds nothing
+      const dets = await detector.detect(f.data, f.width, f.height, { zoomOut });
+      raw += dets.length;
+      if (dets.length) found.push(`${name}${zoomOut > 1 ? ' zoomed out' : ''}: ${dets.map((d) => d.score.toFixed(2)).join(',')}`);
+      tracker.reset();
+      if (!tracker.track(f.data, f.width, f.height).face && dets.length && tracker.acquire(null, f.width, f.height, acquireStarts(dets)).face) acquired.push(`${name} (zoomOut ${zoomOut})`);
+    }
   }
   t.diagnostic(`raw detections (before the SDM gate) in ${frames.length} face-free frames: ${raw} (${found.length} frames)`);
   assert.ok(frames.length >= 10, `face-free frames: ${frames.length}`);
@@ -230,6 +233,55 @@ test('no face acquired in ffmpeg testsrc', { skip: SKIP_FFMPEG }, async () => {
     tracker.reset();
     tracker.track(frame, 640, 480);
     assert.equal(tracker.acquire(null, 640, 480, acquireStarts(dets)).face, false, `testsrc frame ${k}: a face acquired`);
+  }
+});
+
+test('the zoomed-out pass is the plain pass on the frame centred on a black canvas twice its size', async () => {
+  const f = FACES[0], img = photo(f.rel);
+  const c = crop(img, f.box[0] - 0.3 * f.box[2], f.box[1] - 0.3 * f.box[3], 1.6 * f.box[2], 1.5 * f.box[3]);
+  const W = c.width * ZOOM_OUT, H = c.height * ZOOM_OUT, ox = (W - c.width) >> 1, oy = (H - c.height) >> 1;
+  const canvas = new Uint8Array(W * H * 4);
+  for (let y = 0; y < c.height; y++) canvas.set(c.data.subarray(y * c.width * 4, (y + 1) * c.width * 4), ((y + oy) * W + ox) * 4);
+  const zoomed = await detector.detect(c.data, c.width, c.height, { zoomOut: ZOOM_OUT });
+  detector.refine = false; // the refinement samples the frame itself; compare the network's boxes
+  const [a, b] = [await detector.detect(c.data, c.width, c.height, { zoomOut: ZOOM_OUT }), await detector.detect(canvas, W, H)];
+  detector.refine = true;
+  assert.ok(zoomed.length >= 1 && a.length === b.length, `detections ${a.length} vs ${b.length} on the canvas`);
+  a.forEach((d, i) => {
+    assert.equal(d.score, b[i].score);
+    assert.deepEqual(d.box.map((v, k) => +(v + (k === 0 ? ox : k === 1 ? oy : 0)).toFixed(6)), b[i].box.map((v) => +v.toFixed(6)));
+  });
+  await assert.rejects(detector.detect(c.data, c.width, c.height, { zoomOut: 3 }), (e) => e.code === 'BAD_ARGUMENT' && /zoomOut/.test(e.message));
+});
+
+test('a face larger than the frame (cropped inside its landmark box) is acquired through the zoomed-out pass, one detection a frame after the first', async () => {
+  const aumotion = await createAumotion({ au: false });
+  const calls = [];
+  const detect = aumotion.detector.detect.bind(aumotion.detector);
+  aumotion.detector.detect = (px, w, h, o) => { calls.push(o?.zoomOut ?? 1); return detect(px, w, h, o); };
+  try {
+    let plainOnly = 0, pipeline = 0;
+    for (const f of FACES) {
+      // 0.7 of the landmark box: the face is 1.4x the frame, forehead and chin cut
+      const [x, y, w, h] = f.box, k = 0.7, x0 = x + w * (1 - k) / 2, y0 = y + h * (1 - k) * 0.3;
+      const c = crop(photo(f.rel), x0, y0, w * k, h * k), gt = [x - x0, y - y0, w, h];
+      tracker.reset();
+      const dets = await detector.detect(c.data, c.width, c.height);
+      const r = dets.length && !tracker.track(c.data, c.width, c.height).face ? tracker.acquire(null, c.width, c.height, acquireStarts(dets)) : { face: false };
+      if (r.face && iou(r.box, gt) >= 0.5) plainOnly++;
+      aumotion.reset();
+      const frame = await aumotion.process(c.data, c.width, c.height, 0);
+      if (frame.face && iou(frame.box, gt) >= 0.5) pipeline++;
+    }
+    assert.ok(pipeline >= FACES.length - 3 && pipeline >= plainOnly + 3, `acquired ${pipeline}/${FACES.length} (the plain pass alone: ${plainOnly})`);
+    // a face-free sequence: the first frame after reset() tries both passes, later ones alternate, one detection each
+    const empty = new Uint8Array(320 * 240 * 4).fill(90);
+    aumotion.reset();
+    calls.length = 0;
+    for (let i = 0; i < 4; i++) assert.equal((await aumotion.process(empty, 320, 240, i * 33)).face, false);
+    assert.deepEqual(calls, [1, ZOOM_OUT, 1, ZOOM_OUT, 1]);
+  } finally {
+    await aumotion.dispose();
   }
 });
 

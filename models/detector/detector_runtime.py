@@ -52,8 +52,22 @@ def iou(a, b):
     return inter / (a[2] * a[3] + b[2] * b[3] - inter + 1e-9)
 
 
-def decode(outs, scale, threshold=0.25, nms_iou=0.45, max_faces=8):
-    """-> list of dict(box=[x, y, w, h] in frame pixels (the 68-landmark box), score, roll (radians))."""
+MIN_START_BOX = 4  # px: the smallest box the tracker's acquire() takes
+
+
+def is_start_box(box, w, h, zoom):
+    """Whether a detection can start a fit (faceDetector.js isStartBox): at least MIN_START_BOX px and,
+    from the zoomed-out pass, centred on the frame rather than on the black around it."""
+    if not (box[2] >= MIN_START_BOX and box[3] >= MIN_START_BOX):
+        return False
+    cx, cy = box[0] + box[2] / 2, box[1] + box[3] / 2
+    return zoom == 1 or (0 <= cx < w and 0 <= cy < h)
+
+
+def decode(outs, scale, threshold=0.25, nms_iou=0.45, max_faces=8, frame=None):
+    """-> list of dict(box=[x, y, w, h] in frame pixels (the 68-landmark box), score, roll (radians)).
+    `frame` = (width, height, zoom, ox, oy): boxes moved from the canvas to the frame and kept only
+    where is_start_box (the detector's passes; the refinement decodes its crop without it)."""
     dets = []
     for o, s in zip(outs, STRIDES):
         o = o[0]
@@ -68,8 +82,13 @@ def decode(outs, scale, threshold=0.25, nms_iou=0.45, max_faces=8):
             bw = math.exp(o[3, j, i]) * 4 * s
             bh = math.exp(o[4, j, i]) * 4 * s
             roll = math.atan2(o[6, j, i], o[5, j, i])
-            dets.append(dict(box=[(cx - bw / 2) / scale, (cy - bh / 2) / scale, bw / scale, bh / scale],
-                             score=float(p[j, i]), roll=roll, level=s))
+            box = [(cx - bw / 2) / scale, (cy - bh / 2) / scale, bw / scale, bh / scale]
+            if frame is not None:
+                fw, fh, zoom, ox, oy = frame
+                box = [box[0] - ox, box[1] - oy, box[2], box[3]]
+                if not is_start_box(box, fw, fh, zoom):
+                    continue
+            dets.append(dict(box=box, score=float(p[j, i]), roll=roll, level=s))
     dets.sort(key=lambda d: -d["score"])
     keep = []
     for d in dets:
@@ -221,8 +240,29 @@ class OnnxDetector:
         self.sess = ort.InferenceSession(str(path), sess_options=o, providers=["CPUExecutionProvider"])
         self.threshold = threshold
 
-    def __call__(self, rgb, threshold=None, max_w=IN_W, max_h=IN_H, refine_top=1):
-        x, s = preprocess(rgb, max_w, max_h)
+    def __call__(self, rgb, threshold=None, max_w=IN_W, max_h=IN_H, refine_top=1, zoom_out=1):
+        """Faces in `rgb`, best first; `zoom_out` = ZOOM_OUT: the zoomed-out pass (zoomed_out())."""
+        canvas, (ox, oy) = zoomed_out(rgb, zoom_out) if zoom_out != 1 else (rgb, (0, 0))
+        x, s = preprocess(canvas, max_w, max_h)
         outs = self.sess.run(None, {"image": x})
-        dets = decode(outs, s, self.threshold if threshold is None else threshold)
+        h, w = rgb.shape[:2]
+        dets = decode(outs, s, self.threshold if threshold is None else threshold, frame=(w, h, zoom_out, ox, oy))
+        # refined from the frame itself (black outside it, as the canvas is)
         return [refine(self.sess, rgb, d) if i < refine_top and needs_refine(d, s) else with_upright(d) for i, d in enumerate(dets)]
+
+
+# A face that fills the frame or more (a user leaning in, a profile picture with the forehead cut)
+# is larger than the faces the network proposes well: on tight crops of landmarks/val its detections
+# land on an eye. The zoomed-out pass sees the frame centred on a black canvas this many times its
+# size, so such a face is half the canvas (web/src/faceDetector.js ZOOM_OUT; when the pipeline runs
+# it: web/src/pipeline.js, evaluate_detector.py).
+ZOOM_OUT = 2
+
+
+def zoomed_out(rgb, zoom):
+    """The frame centred on a black canvas `zoom` (a whole number) times its size, and its offset (x, y) there."""
+    h, w = rgb.shape[:2]
+    canvas = np.zeros((h * zoom, w * zoom) + rgb.shape[2:], rgb.dtype)
+    ox, oy = (w * zoom - w) // 2, (h * zoom - h) // 2
+    canvas[oy:oy + h, ox:ox + w] = rgb
+    return canvas, (ox, oy)

@@ -39,7 +39,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE.parent / "tools"))
 from common import ROOT, SHARED, load_labels, read_rgb, rolled_copy, tight_crop  # noqa: E402
-from detector_runtime import OnnxDetector, acquire_starts_owned  # noqa: E402
+from detector_runtime import ZOOM_OUT, OnnxDetector, acquire_starts_owned  # noqa: E402
 from mp68 import mp_to_68, pick_face  # noqa: E402
 
 MODEL = ROOT / "models" / "face_detector.onnx"
@@ -193,6 +193,23 @@ class SdmGate:
         return shape, conf
 
 
+def gate_starts(gate, gray, W, H, tries, prior):
+    """The SDM gate over (box, roll, detection) starts in order, as FaceTracker.acquire (ours: each box
+    is the upright one, prior 0) or process() (Haar: prior 1) tries them, with FaceTracker::acquireFrom's
+    refits: a detection is accepted when one of its starts passes. -> [(68-point box, shape)]"""
+    gated, done = [], set()
+    for b, roll, i in tries:
+        if i in done:
+            continue
+        shape, conf = gate.fit(gray, b, prior=0, roll=roll, upright=b) if prior == 0 else gate.fit(gray, b, prior=1)
+        cx, cy = shape[:, 0].mean(), shape[:, 1].mean()
+        eye = np.linalg.norm(shape[45] - shape[36])
+        if conf >= gate.threshold and 0 <= cx < W and 0 <= cy < H and eye >= 10:
+            gated.append((box68(shape), shape))
+            done.add(i)
+    return gated
+
+
 def nme(shape, gt):
     return float(np.linalg.norm(shape - gt, axis=1).mean() / np.linalg.norm(gt[36] - gt[45]))
 
@@ -245,7 +262,7 @@ def main():
     ms_ours = []
     for name in names:
         items = sets[name][:args.limit] if args.limit else sets[name]
-        acc = {k: dict(hit=0, fp=0, fp_gated=0, hit_gated=0, ious=[], nme=[]) for k in ("ours", "mediapipe", "haar")}
+        acc = {k: dict(hit=0, fp=0, fp_gated=0, hit_gated=0, ious=[], nme=[], zoom_pass=0, zoom_pass_found=0) for k in ("ours", "mediapipe", "haar")}
         n_faces = sum(len(d["gts"]) for d in items)
         t_set = time.time()
         for k, d in enumerate(items):
@@ -276,21 +293,16 @@ def main():
                 # SDM gate: ours as FaceTracker.acquire tries acquire_starts() (a detection is accepted when
                 # one of its starts passes); Haar as process() fits each box with the detector prior
                 # (both with FaceTracker::acquireFrom's refits)
-                gated = []
-                tries = [(up, roll, i) for (up, roll), i in zip(starts, owner)] if meth == "ours" else [(b, 0.0, i) for i, (b, _, _) in enumerate(dl)]
-                done = set()
-                for b, roll, i in tries:
-                    if i in done:
-                        continue
-                    if meth == "ours":
-                        shape, conf = gate.fit(gray, b, prior=0, roll=roll, upright=b)
-                    else:
-                        shape, conf = gate.fit(gray, b, prior=1)
-                    cx, cy = shape[:, 0].mean(), shape[:, 1].mean()
-                    eye = np.linalg.norm(shape[45] - shape[36])
-                    if conf >= gate.threshold and 0 <= cx < W and 0 <= cy < H and eye >= 10:
-                        gated.append((box68(shape), shape))
-                        done.add(i)
+                if meth == "ours":
+                    gated = gate_starts(gate, gray, W, H, [(up, roll, i) for (up, roll), i in zip(starts, owner)], prior=0)
+                    if not gated:
+                        # nothing acquired: the zoomed-out pass, as the pipeline's first detection after reset() (a photo)
+                        zoomed = acquire_starts_owned(det(rgb, zoom_out=ZOOM_OUT))
+                        gated = gate_starts(gate, gray, W, H, [(up, roll, i) for (up, roll), i in zoomed], prior=0)
+                        a["zoom_pass"] += 1
+                        a["zoom_pass_found"] += bool(gated)
+                else:
+                    gated = gate_starts(gate, gray, W, H, [(b, 0.0, i) for i, (b, _, _) in enumerate(dl)], prior=1)
                 hitg, fpg, _ = score([g for g, _ in gated], gts)
                 a["hit_gated"] += sum(hitg)
                 a["fp_gated"] += fpg
@@ -319,6 +331,8 @@ def main():
             if meth != "mediapipe":
                 r["recall_sdm_gated"] = a["hit_gated"] / max(1, n_faces)
                 r["fp_per_image_sdm_gated"] = a["fp_gated"] / max(1, len(items))
+            if meth == "ours":
+                r["zoom_pass_images"], r["zoom_pass_acquired"] = a["zoom_pass"], a["zoom_pass_found"]
             if a["nme"]:
                 r["nme_fit_from_box"] = float(np.mean(a["nme"])) if meth != "mediapipe" else None
                 r["nme_median"] = float(np.median(a["nme"]))

@@ -40,6 +40,58 @@ export function detectorInputSize(width, height, maxW = DETECTOR_INPUT.width, ma
   return { s, rw, rh, pw: Math.ceil(rw / 32) * 32, ph: Math.ceil(rh / 32) * 32 };
 }
 
+/**
+ * A face that fills the frame or more (a user leaning in, a profile picture with the forehead cut) is
+ * larger than the faces the network proposes well: on tight crops of landmarks/val its detections land
+ * on an eye. detect(..., { zoomOut: ZOOM_OUT }) sees the frame centred on a black canvas this many
+ * times its size, where such a face is half the canvas (models/detector/detector_runtime.py zoomed_out;
+ * the pipeline runs it when the plain pass acquires nothing, see pipeline.js).
+ */
+export const ZOOM_OUT = 2;
+
+/**
+ * The resize of one frame size onto the network input: canvas = the frame centred on black `zoom`
+ * times its size (zoom 1: the frame). Per input column i the two source taps (byte offsets xa/xb into
+ * a row) and their weights wa/wb (1 - fx, fx; 0 for a tap off the frame, whose offset is clamped to a
+ * real pixel); the same per input row (ya/yb, va/vb). Off-frame taps add 0, as the canvas's black does.
+ */
+function resizePlan(width, height, channels, zoom, maxInput) {
+  const cw = width * zoom, ch = height * zoom, ox = (cw - width) >> 1, oy = (ch - height) >> 1;
+  const { s, rw, rh, pw, ph } = detectorInputSize(cw, ch, maxInput.width, maxInput.height);
+  const x = new Float32Array(3 * pw * ph).fill(-1);
+  const plan = { s, ox, oy, rw, rh, pw, n: pw * ph, x, tensor: new ort.Tensor('float32', x, [1, 3, ph, pw]) };
+  const inv = 1 / s;
+  // `single`: the fraction rounded to float32 (the columns' always were, the rows' never: same inputs as before)
+  const taps = (count, canvasSize, offset, frameSize, step, single) => {
+    const a = new Int32Array(count), b = new Int32Array(count), wa = new Float64Array(count), wb = new Float64Array(count);
+    for (let i = 0; i < count; i++) {
+      const c = Math.min(Math.max((i + 0.5) * inv - 0.5, 0), canvasSize - 1), c0 = Math.floor(c);
+      const f = single ? Math.fround(c - c0) : c - c0;
+      const p0 = c0 - offset, p1 = Math.min(c0 + 1, canvasSize - 1) - offset;
+      a[i] = Math.min(Math.max(p0, 0), frameSize - 1) * step;
+      b[i] = Math.min(Math.max(p1, 0), frameSize - 1) * step;
+      wa[i] = p0 >= 0 && p0 < frameSize ? 1 - f : 0;
+      wb[i] = p1 >= 0 && p1 < frameSize ? f : 0;
+    }
+    return [a, b, wa, wb];
+  };
+  [plan.xa, plan.xb, plan.wa, plan.wb] = taps(rw, cw, ox, width, channels, true);
+  [plan.ya, plan.yb, plan.va, plan.vb] = taps(rh, ch, oy, height, width * channels, false);
+  return plan;
+}
+
+/**
+ * Whether a detection can start a fit: a box of at least MIN_START_BOX px (the smallest the tracker's
+ * acquire() takes; a tiny frame upsampled onto the network gives smaller ones) and, from the
+ * zoomed-out pass, centred on the frame rather than on the black around it.
+ */
+const MIN_START_BOX = 4;
+function isStartBox([x, y, w, h], width, height, zoomOut) {
+  if (!(w >= MIN_START_BOX && h >= MIN_START_BOX)) return false;
+  const cx = x + w / 2, cy = y + h / 2;
+  return zoomOut === 1 || (cx >= 0 && cx < width && cy >= 0 && cy < height);
+}
+
 function iou(a, b) {
   const iw = Math.max(0, Math.min(a[0] + a[2], b[0] + b[2]) - Math.max(a[0], b[0]));
   const ih = Math.max(0, Math.min(a[1] + a[3], b[1] + b[3]) - Math.max(a[1], b[1]));
@@ -112,69 +164,60 @@ export class FaceDetector {
     this._outputNames = session.outputNames;
     this.threshold = threshold;
     this.maxInput = { width: maxInput.width, height: maxInput.height };
-    this._buf = null;
-    this._key = '';
+    /** Input buffers and resize tables per frame size and pass (made once: a detection allocates nothing). */
+    this._plans = new Map();
     /** Refine the best detections with a second, upright pass (see REFINE_SIZE). */
     this.refine = true;
     /** Milliseconds of the last detect(): preprocessing, inference and decoding. */
     this.lastMs = { prepare: 0, infer: 0, decode: 0 };
   }
 
-  _prepare(pixels, width, height, channels) {
-    const { s, rw, rh, pw, ph } = detectorInputSize(width, height, this.maxInput.width, this.maxInput.height);
-    const key = `${pw}x${ph}`;
-    if (key !== this._key) {
-      this._buf = new Float32Array(3 * pw * ph);
-      this._tensor = new ort.Tensor('float32', this._buf, [1, 3, ph, pw]);
-      this._key = key;
+  // The network input for a frame (zoomOut 1) or for the frame centred on a black canvas zoomOut times
+  // its size (ZOOM_OUT). Returns the plan: its scale `s` and the frame's offset (ox, oy) on the canvas.
+  _prepare(pixels, width, height, channels, zoomOut) {
+    const key = `${width}x${height}x${channels}x${zoomOut}x${this.maxInput.width}x${this.maxInput.height}`;
+    let plan = this._plans.get(key);
+    if (!plan) {
+      plan = resizePlan(width, height, channels, zoomOut, this.maxInput);
+      if (this._plans.size >= 4) this._plans.delete(this._plans.keys().next().value); // bounded: sizes seen last
+      this._plans.set(key, plan);
     }
-    const x = this._buf, n = pw * ph;
-    x.fill(-1);
-    // Bilinear with the pixel-centre convention (cv2.INTER_LINEAR), RGB scaled to [-1, 1].
-    const inv = 1 / s, k = 1 / 127.5;
-    const x0s = new Int32Array(rw), x1s = new Int32Array(rw), fxs = new Float32Array(rw);
-    for (let i = 0; i < rw; i++) {
-      let xs = (i + 0.5) * inv - 0.5;
-      xs = Math.min(Math.max(xs, 0), width - 1);
-      const x0 = Math.floor(xs);
-      x0s[i] = x0 * channels;
-      x1s[i] = Math.min(x0 + 1, width - 1) * channels;
-      fxs[i] = xs - x0;
-    }
+    // Bilinear with the pixel-centre convention (cv2.INTER_LINEAR), RGB scaled to [-1, 1]. A tap off the
+    // frame (the canvas's black) has weight 0; the padding was set to -1 when the plan was made.
+    const { x, n, pw, rw, rh, xa, xb, wa, wb, ya, yb, va, vb } = plan, k = 1 / 127.5;
     for (let j = 0; j < rh; j++) {
-      let ys = (j + 0.5) * inv - 0.5;
-      ys = Math.min(Math.max(ys, 0), height - 1);
-      const y0 = Math.floor(ys), y1 = Math.min(y0 + 1, height - 1), fy = ys - y0;
-      const r0 = y0 * width * channels, r1 = y1 * width * channels;
-      let o = j * pw;
-      for (let i = 0; i < rw; i++, o++) {
-        const fx = fxs[i], a0 = r0 + x0s[i], a1 = r0 + x1s[i], b0 = r1 + x0s[i], b1 = r1 + x1s[i];
-        for (let c = 0; c < 3; c++) {
-          const top = pixels[a0 + c] * (1 - fx) + pixels[a1 + c] * fx;
-          const bot = pixels[b0 + c] * (1 - fx) + pixels[b1 + c] * fx;
-          x[c * n + o] = (top * (1 - fy) + bot * fy) * k - 1;
-        }
+      const r0 = ya[j], r1 = yb[j], gy = va[j], fy = vb[j];
+      for (let i = 0, o = j * pw; i < rw; i++, o++) {
+        const gx = wa[i], fx = wb[i], a0 = r0 + xa[i], a1 = r0 + xb[i], b0 = r1 + xa[i], b1 = r1 + xb[i];
+        x[o] = ((pixels[a0] * gx + pixels[a1] * fx) * gy + (pixels[b0] * gx + pixels[b1] * fx) * fy) * k - 1;
+        x[n + o] = ((pixels[a0 + 1] * gx + pixels[a1 + 1] * fx) * gy + (pixels[b0 + 1] * gx + pixels[b1 + 1] * fx) * fy) * k - 1;
+        x[2 * n + o] = ((pixels[a0 + 2] * gx + pixels[a1 + 2] * fx) * gy + (pixels[b0 + 2] * gx + pixels[b1 + 2] * fx) * fy) * k - 1;
       }
     }
-    return s;
+    return plan;
   }
 
   /**
    * Faces in a frame, best first.
    * @param {Uint8Array|Uint8ClampedArray} pixels RGBA (channels 4, default) or RGB (channels 3) bytes
+   * @param {number} width
+   * @param {number} height
+   * @param {{ channels?: number, threshold?: number, maxFaces?: number, nmsIou?: number, zoomOut?: number }} [options]
+   *   `zoomOut`: 1 (the frame) or ZOOM_OUT (the zoomed-out pass, for a face larger than the frame)
    * @returns {Promise<{ box: number[], score: number, roll: number, upright: number[], refined: boolean }[]>} box = the
    *   68-landmark box [x, y, w, h] in frame pixels (axis-aligned); upright = the face's upright 68-landmark box, rolled
    *   by `roll` (radians, the eye line) about its centre: what FaceTracker.acquire() starts the fit from
    */
-  async detect(pixels, width, height, { channels = 4, threshold = this.threshold, maxFaces = 8, nmsIou = 0.45 } = {}) {
+  async detect(pixels, width, height, { channels = 4, threshold = this.threshold, maxFaces = 8, nmsIou = 0.45, zoomOut = 1 } = {}) {
     if (!this._session) throw new AumotionError('DISPOSED', 'the face detector was disposed');
     if (!(width > 0 && height > 0) || !Number.isInteger(width) || !Number.isInteger(height)) throw new AumotionError('BAD_ARGUMENT', `bad frame size ${width}x${height}`);
     if (channels !== 3 && channels !== 4) throw new AumotionError('BAD_ARGUMENT', `channels must be 3 or 4, got ${channels}`);
+    if (zoomOut !== 1 && zoomOut !== ZOOM_OUT) throw new AumotionError('BAD_ARGUMENT', `zoomOut must be 1 or ${ZOOM_OUT}, got ${zoomOut}`);
     if (!pixels || pixels.length < width * height * channels) throw new AumotionError('BAD_ARGUMENT', `the frame needs ${width * height * channels} bytes, got ${pixels?.length}`);
     const t0 = performance.now();
-    const s = this._prepare(pixels, width, height, channels);
+    const { s, ox, oy, tensor } = this._prepare(pixels, width, height, channels, zoomOut);
     const t1 = performance.now();
-    const out = await this._session.run({ [this._inputName]: this._tensor });
+    const out = await this._session.run({ [this._inputName]: tensor });
     const t2 = performance.now();
     const dets = [];
     for (let l = 0; l < STRIDES.length; l++) {
@@ -186,11 +229,9 @@ export class FaceDetector {
           const v = d[j * gw + i];
           if (v < logitThr || !isPeak(d, gw, gh, i, j)) continue;
           const c = decodeCell(d, gw, gh, i, j, stride);
-          dets.push({
-            box: [(c.cx - c.w / 2) / s, (c.cy - c.h / 2) / s, c.w / s, c.h / s],
-            score: 1 / (1 + Math.exp(-v)),
-            roll: c.roll,
-          });
+          const box = [(c.cx - c.w / 2) / s - ox, (c.cy - c.h / 2) / s - oy, c.w / s, c.h / s];
+          if (!isStartBox(box, width, height, zoomOut)) continue;
+          dets.push({ box, score: 1 / (1 + Math.exp(-v)), roll: c.roll });
         }
       }
       t.dispose?.();

@@ -7,7 +7,7 @@
 //   // an AumotionFrame (aumotionFrame.js), the same object every call: copyFrame() what you keep
 import { createFaceTracker } from './faceTracker.js';
 import { createAuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
-import { createFaceDetector, acquireStarts } from './faceDetector.js';
+import { createFaceDetector, acquireStarts, ZOOM_OUT } from './faceDetector.js';
 import { AuSmoother } from './auFilter.js';
 
 /**
@@ -32,6 +32,8 @@ export class Aumotion {
     this.regressor = regressor;
     this.smoother = smoother;
     this.detector = detector;
+    this._fresh = true; // no detection since the start or reset(): see _detectAndAcquire
+    this._zoomOut = 1; // the detector pass the next frame without a face takes
   }
 
   /**
@@ -52,9 +54,8 @@ export class Aumotion {
       frame = this.tracker.track(pixels, width, height, timeMs);
       if (!frame.face) {
         const td = performance.now();
-        const faces = await this.detector.detect(data, width, height);
+        frame = await this._detectAndAcquire(frame, data, width, height, timeMs);
         detectMs = performance.now() - td;
-        if (faces.length) frame = this.tracker.acquire(null, width, height, acquireStarts(faces), timeMs);
       }
     } else {
       frame = this.tracker.process(pixels, width, height, timeMs);
@@ -74,10 +75,28 @@ export class Aumotion {
     return frame;
   }
 
+  // The detector's two passes (faceDetector.js ZOOM_OUT): the plain one, and the zoomed-out one for a
+  // face larger than the frame. The first detection after reset() (a photo is one frame) tries the
+  // second when the first acquires nothing; later frames without a face alternate between them, so
+  // each costs one detection and a face that fills the frame is found within two frames.
+  async _detectAndAcquire(frame, data, width, height, timeMs) {
+    const passes = this._fresh ? [1, ZOOM_OUT] : [this._zoomOut];
+    this._fresh = false;
+    for (const zoomOut of passes) {
+      const faces = await this.detector.detect(data, width, height, { zoomOut });
+      if (faces.length) frame = this.tracker.acquire(null, width, height, acquireStarts(faces), timeMs);
+      this._zoomOut = frame.face || zoomOut !== 1 ? 1 : ZOOM_OUT;
+      if (frame.face) break;
+    }
+    return frame;
+  }
+
   /** A new sequence (another video): forgets the tracked face and restarts frame indices. */
   reset() {
     this.tracker.reset();
     this.smoother?.reset();
+    this._fresh = true; // its first detection may take both passes
+    this._zoomOut = 1;
   }
 
   /**
