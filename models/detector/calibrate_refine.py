@@ -6,7 +6,6 @@ face frame, box sides) and size ratio. Prints the CAL tuple for detector_runtime
     python3 models/detector/calibrate_refine.py [model.onnx]
 """
 import math
-import pickle
 import sys
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import detector_runtime as R  # noqa: E402
-from common import CACHE, ROOT, read_rgb  # noqa: E402
+from common import ROOT, load_labels, read_rgb  # noqa: E402
 
 
 def rolled(rgb, p, ang):
@@ -32,7 +31,7 @@ def main():
     model = sys.argv[1] if len(sys.argv) > 1 else str(ROOT / "models" / "face_detector.onnx")
     R.CAL = (0.0, 0.0, 1.0, 1.0)
     det = R.OnnxDetector(model)
-    items = pickle.load(open(CACHE / "labels" / "lm_train.pkl", "rb"))[::7]
+    items = load_labels("lm_train")[::7]
     rows = []
     for k, it in enumerate(items):
         rgb, p = read_rgb(it["path"]), it["pts68"]

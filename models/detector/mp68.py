@@ -8,14 +8,13 @@ frame) + a mean offset in that face frame (origin: mid-eyes, x along the eye lin
     python3 models/detector/mp68.py      # fits on landmarks/train teacher labels, checks on landmarks/val
 """
 import json
-import pickle
 import sys
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import CACHE  # noqa: E402
+from common import load_labels  # noqa: E402
 
 MAP_PATH = Path(__file__).resolve().parent / "mp_to_68.json"
 MP_EYE_R = [33, 133]   # subject's right eye corners (image left)
@@ -70,7 +69,7 @@ def box(p):
 
 
 def main():
-    items = pickle.load(open(CACHE / "labels" / "lm_train.pkl", "rb"))
+    items = load_labels("lm_train")
     pairs = [(pick_face(it["teacher"], it["pts68"]), it["pts68"]) for it in items]
     pairs = [(m, p) for m, p in pairs if m is not None]
     M = np.stack([to_local(m, m) for m, _ in pairs])       # N,478,2
@@ -86,7 +85,7 @@ def main():
     global _MAP
     _MAP = None
     for name in ("lm_train", "lm_val"):
-        items = pickle.load(open(CACHE / "labels" / f"{name}.pkl", "rb"))
+        items = load_labels(name)
         errs, berr = [], []
         for it in items:
             m = pick_face(it["teacher"], it["pts68"])

@@ -16,7 +16,6 @@ of faces/utkface and faces/expressions (common.is_eval) and the evaluation video
 """
 import argparse
 import math
-import pickle
 import sys
 import time
 from pathlib import Path
@@ -28,7 +27,7 @@ import torch.nn.functional as F
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from common import CACHE, ROOT, read_rgb  # noqa: E402
+from common import CACHE, ROOT, load_labels, read_rgb  # noqa: E402
 from mp68 import mp_to_68, pick_face  # noqa: E402
 from net import FaceDetNet, STRIDES, export_onnx, fuse_bn  # noqa: E402
 
@@ -45,7 +44,7 @@ def load_sources(sets, max_per_set=None):
     """[(rgb, [pts68 ...])] of training images with at least one labelled face; and face-free pool."""
     sources = []
     for name in sets:
-        items = pickle.load(open(CACHE / "labels" / f"{name}.pkl", "rb"))
+        items = load_labels(name)
         items = [it for it in items if it["split"] == "train"]
         if max_per_set:
             items = items[:max_per_set]
