@@ -242,11 +242,10 @@ test('the zoomed-out pass is the plain pass on the frame centred on a black canv
   const W = c.width * ZOOM_OUT, H = c.height * ZOOM_OUT, ox = (W - c.width) >> 1, oy = (H - c.height) >> 1;
   const canvas = new Uint8Array(W * H * 4);
   for (let y = 0; y < c.height; y++) canvas.set(c.data.subarray(y * c.width * 4, (y + 1) * c.width * 4), ((y + oy) * W + ox) * 4);
-  const zoomed = await detector.detect(c.data, c.width, c.height, { zoomOut: ZOOM_OUT });
   detector.refine = false; // the refinement samples the frame itself; compare the network's boxes
   const [a, b] = [await detector.detect(c.data, c.width, c.height, { zoomOut: ZOOM_OUT }), await detector.detect(canvas, W, H)];
   detector.refine = true;
-  assert.ok(zoomed.length >= 1 && a.length === b.length, `detections ${a.length} vs ${b.length} on the canvas`);
+  assert.ok(a.length >= 1 && a.length === b.length, `detections ${a.length} vs ${b.length} on the canvas`);
   a.forEach((d, i) => {
     assert.equal(d.score, b[i].score);
     assert.deepEqual(d.box.map((v, k) => +(v + (k === 0 ? ox : k === 1 ? oy : 0)).toFixed(6)), b[i].box.map((v) => +v.toFixed(6)));

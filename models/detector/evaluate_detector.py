@@ -193,12 +193,13 @@ class SdmGate:
         return shape, conf
 
 
-def gate_starts(gate, gray, W, H, tries, prior):
-    """The SDM gate over (box, roll, detection) starts in order, as FaceTracker.acquire (ours: each box
-    is the upright one, prior 0) or process() (Haar: prior 1) tries them, with FaceTracker::acquireFrom's
-    refits: a detection is accepted when one of its starts passes. -> [(68-point box, shape)]"""
+def gate_starts(gate, gray, W, H, owned, prior):
+    """The SDM gate over ((box, roll), detection) starts in order (acquire_starts_owned()'s shape), as
+    FaceTracker.acquire (ours: each box is the upright one, prior 0) or process() (Haar: prior 1) tries
+    them, with FaceTracker::acquireFrom's refits: a detection is accepted when one of its starts passes.
+    -> [(68-point box, shape)]"""
     gated, done = [], set()
-    for b, roll, i in tries:
+    for (b, roll), i in owned:
         if i in done:
             continue
         shape, conf = gate.fit(gray, b, prior=0, roll=roll, upright=b) if prior == 0 else gate.fit(gray, b, prior=1)
@@ -276,7 +277,6 @@ def main():
             methods = {"ours": [(o["box"], o["roll"], o["upright"]) for o in ours]}
             # the starts and which detection each belongs to (the best detection has up to 5)
             owned = acquire_starts_owned(ours)
-            starts, owner = [s for s, _ in owned], [i for _, i in owned]
             if mp is not None:
                 faces = d["mp"] if d.get("mp") is not None else mp(rgb)
                 methods["mediapipe"] = [(box68(mp_to_68(f)), 0.0, None) for f in faces]
@@ -294,15 +294,14 @@ def main():
                 # one of its starts passes); Haar as process() fits each box with the detector prior
                 # (both with FaceTracker::acquireFrom's refits)
                 if meth == "ours":
-                    gated = gate_starts(gate, gray, W, H, [(up, roll, i) for (up, roll), i in zip(starts, owner)], prior=0)
+                    gated = gate_starts(gate, gray, W, H, owned, prior=0)
                     if not gated:
                         # nothing acquired: the zoomed-out pass, as the pipeline's first detection after reset() (a photo)
-                        zoomed = acquire_starts_owned(det(rgb, zoom_out=ZOOM_OUT))
-                        gated = gate_starts(gate, gray, W, H, [(up, roll, i) for (up, roll), i in zoomed], prior=0)
+                        gated = gate_starts(gate, gray, W, H, acquire_starts_owned(det(rgb, zoom_out=ZOOM_OUT)), prior=0)
                         a["zoom_pass"] += 1
                         a["zoom_pass_found"] += bool(gated)
                 else:
-                    gated = gate_starts(gate, gray, W, H, [(b, 0.0, i) for i, (b, _, _) in enumerate(dl)], prior=1)
+                    gated = gate_starts(gate, gray, W, H, [((b, 0.0), i) for i, (b, _, _) in enumerate(dl)], prior=1)
                 hitg, fpg, _ = score([g for g, _ in gated], gts)
                 a["hit_gated"] += sum(hitg)
                 a["fp_gated"] += fpg
