@@ -11,8 +11,8 @@ import { spawnSync } from 'node:child_process';
 import { join } from 'node:path';
 import jpeg from 'jpeg-js';
 import { PNG } from 'pngjs';
-import { createFaceDetector, detectorInputSize, acquireStarts, ZOOM_OUT } from '../web/src/faceDetector.js';
-import { createAumotion } from '../web/src/pipeline.js';
+import { createFaceDetector, detectorInputSize, acquireStarts, ZOOM_OUT, CONFIDENT_FIT } from '../web/src/faceDetector.js';
+import { createAumotion, Aumotion } from '../web/src/pipeline.js';
 import { createFaceTracker } from '../web/src/faceTracker.js';
 import { ROOT, warpFrame, HAVE_FFMPEG, SKIP_FFMPEG } from './helpers/fixtures.js';
 import { crop, tightCrop, iou, hits, lcg, darken } from './helpers/faceImages.js';
@@ -282,6 +282,36 @@ test('a face larger than the frame (cropped inside its landmark box) is acquired
   } finally {
     await aumotion.dispose();
   }
+});
+
+test('the first frame after reset() keeps the more confident of the two passes\' fits when the plain one is unsure', async () => {
+  // A stub detector and tracker: each pass returns one detection, and the fit from it scores what the
+  // case says (null: no fit passes the gate; undefined: that pass detects nothing).
+  const run = async (plain, zoomed) => {
+    const calls = [], fit = { 1: plain, [ZOOM_OUT]: zoomed };
+    const frame = { face: false, confidence: 0, pass: 0, ms: {} };
+    const detector = { detect: async (px, w, h, { zoomOut }) => { calls.push(`detect ${zoomOut}`); return fit[zoomOut] === undefined ? [] : [{ score: 0.9, box: [0, 0, 10, 10], upright: [zoomOut, 0, 10, 10], roll: 0 }]; } };
+    const tracker = {
+      track: () => Object.assign(frame, { face: false, confidence: 0, pass: 0 }),
+      acquire: (px, w, h, starts) => {
+        const pass = starts[0].upright[0], c = fit[pass];
+        calls.push(`acquire ${pass}`);
+        return Object.assign(frame, { face: c != null, confidence: c ?? 0, pass: c != null ? pass : 0 });
+      },
+    };
+    const f = await new Aumotion(tracker, null, null, detector).process(new Uint8Array(4 * 4 * 4), 4, 4, 0);
+    return { pass: f.face ? f.pass : 0, confidence: f.confidence, calls };
+  };
+  const sure = Math.min(1, CONFIDENT_FIT + 0.02), unsure = CONFIDENT_FIT - 0.02;
+  assert.deepEqual(await run(sure, 0.999), { pass: 1, confidence: sure, calls: ['detect 1', 'acquire 1'] }); // a sure fit: one pass
+  assert.deepEqual(await run(unsure, 0.999), { pass: ZOOM_OUT, confidence: 0.999, calls: ['detect 1', 'acquire 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`] });
+  // the zoomed-out fit is worse, or there is none: the plain pass's fit again
+  assert.deepEqual(await run(unsure, unsure - 0.01), { pass: 1, confidence: unsure, calls: ['detect 1', 'acquire 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`, 'acquire 1'] });
+  assert.deepEqual(await run(unsure, null), { pass: 1, confidence: unsure, calls: ['detect 1', 'acquire 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`, 'acquire 1'] });
+  assert.deepEqual(await run(unsure, undefined), { pass: 1, confidence: unsure, calls: ['detect 1', 'acquire 1', `detect ${ZOOM_OUT}`] });
+  // nothing from the plain pass
+  assert.deepEqual(await run(null, 0.95), { pass: ZOOM_OUT, confidence: 0.95, calls: ['detect 1', 'acquire 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`] });
+  assert.deepEqual(await run(undefined, null), { pass: 0, confidence: 0, calls: ['detect 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`] });
 });
 
 test('rejects bad input', async () => {

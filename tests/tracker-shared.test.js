@@ -91,7 +91,8 @@ test('300-W validation faces through the pipeline\'s path (face detector, then a
     t.diagnostic(`${view}: found ${found.length}/${e.length}, mean NME ${(100 * summary[view].nme).toFixed(2)}% ` +
       `(a miss counted as 10 %: ${(100 * e.reduce((s, v) => s + (Number.isFinite(v) ? v : 0.1), 0) / e.length).toFixed(2)}%)`);
   }
-  // Measured: photo 223/224 at 3.46 %, tight 224 at 3.58 %, dark 222 at 4.51 %, rolled 216 at 3.53 %; before the
+  // Measured: photo 223/224 at 3.46 %, tight 224 at 3.58 %, dark 222 at 4.51 %, rolled 216 at 3.53 % (the same with
+  // the second look at fits under CONFIDENT_FIT, pipeline.js _firstAcquire); before the
   // zoomed-out detector pass (faceDetector.js ZOOM_OUT, tried when the plain one acquires nothing): 223, 222,
   // 217, 213 (acquire threshold 0.92; at 0.99: 222, 222, 217, 212); before the SDM's stages were trained on
   // the CNN detector's starts: 222 at 3.55 %, 221 at 3.53 %, 214 at 4.59 %, 207 at 3.61 %.

@@ -257,6 +257,10 @@ class OnnxDetector:
 # size, so such a face is half the canvas (web/src/faceDetector.js ZOOM_OUT; when the pipeline runs
 # it: web/src/pipeline.js, evaluate_detector.py).
 ZOOM_OUT = 2
+# On the first frame after reset() a plain-pass fit scoring under this also gets the zoomed-out pass and
+# the more confident fit is kept: on a tight crop the plain pass can fit an eye that passes the gate
+# (web/src/faceDetector.js CONFIDENT_FIT; evaluate_detector.py).
+CONFIDENT_FIT = 0.97
 
 
 def zoomed_out(rgb, zoom):

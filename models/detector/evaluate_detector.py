@@ -39,7 +39,7 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE.parent / "tools"))
 from common import ROOT, SHARED, load_labels, read_rgb, rolled_copy, tight_crop  # noqa: E402
-from detector_runtime import ZOOM_OUT, OnnxDetector, acquire_starts_owned  # noqa: E402
+from detector_runtime import CONFIDENT_FIT, ZOOM_OUT, OnnxDetector, acquire_starts_owned  # noqa: E402
 from mp68 import mp_to_68, pick_face  # noqa: E402
 
 MODEL = ROOT / "models" / "face_detector.onnx"
@@ -197,7 +197,7 @@ def gate_starts(gate, gray, W, H, owned, prior):
     """The SDM gate over ((box, roll), detection) starts in order (acquire_starts_owned()'s shape), as
     FaceTracker.acquire (ours: each box is the upright one, prior 0) or process() (Haar: prior 1) tries
     them, with FaceTracker::acquireFrom's refits: a detection is accepted when one of its starts passes.
-    -> [(68-point box, shape)]"""
+    -> [(68-point box, shape, confidence)]"""
     gated, done = [], set()
     for (b, roll), i in owned:
         if i in done:
@@ -206,7 +206,7 @@ def gate_starts(gate, gray, W, H, owned, prior):
         cx, cy = shape[:, 0].mean(), shape[:, 1].mean()
         eye = np.linalg.norm(shape[45] - shape[36])
         if conf >= gate.threshold and 0 <= cx < W and 0 <= cy < H and eye >= 10:
-            gated.append((box68(shape), shape))
+            gated.append((box68(shape), shape, conf))
             done.add(i)
     return gated
 
@@ -295,14 +295,18 @@ def main():
                 # (both with FaceTracker::acquireFrom's refits)
                 if meth == "ours":
                     gated = gate_starts(gate, gray, W, H, owned, prior=0)
-                    if not gated:
-                        # nothing acquired: the zoomed-out pass, as the pipeline's first detection after reset() (a photo)
-                        gated = gate_starts(gate, gray, W, H, acquire_starts_owned(det(rgb, zoom_out=ZOOM_OUT)), prior=0)
+                    sure = max((c for _, _, c in gated), default=-1.0)
+                    if sure < CONFIDENT_FIT:
+                        # nothing acquired, or only an unsure fit: the zoomed-out pass, as the pipeline's first
+                        # detection after reset() (a photo); the pass with the more confident fit is kept
+                        zoomed = gate_starts(gate, gray, W, H, acquire_starts_owned(det(rgb, zoom_out=ZOOM_OUT)), prior=0)
                         a["zoom_pass"] += 1
-                        a["zoom_pass_found"] += bool(gated)
+                        if zoomed and max(c for _, _, c in zoomed) > sure:
+                            gated = zoomed
+                            a["zoom_pass_found"] += 1
                 else:
                     gated = gate_starts(gate, gray, W, H, [((b, 0.0), i) for i, (b, _, _) in enumerate(dl)], prior=1)
-                hitg, fpg, _ = score([g for g, _ in gated], gts)
+                hitg, fpg, _ = score([g for g, _, _ in gated], gts)
                 a["hit_gated"] += sum(hitg)
                 a["fp_gated"] += fpg
                 # NME of the fit from the detection matching each labelled face (hand labels only)

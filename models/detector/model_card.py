@@ -70,10 +70,11 @@ def main():
           "the network proposes well, and on tight crops its detections land on an eye. This pass runs the same network "
           f"on the frame centred on a black canvas {R.ZOOM_OUT}× its size (boxes mapped back; detections centred off the "
           "frame dropped). The pipeline tries it on the first frame after `reset()` (a photo) when the plain pass "
-          "acquires nothing; later frames without a face alternate between the two passes, so each frame costs one "
-          "detection and such a face is found within two frames. The evaluation below runs it the photo way: "
-          "`zoom_pass_images` in the metrics counts the images where it ran, `zoom_pass_acquired` those where it "
-          "acquired a face.", "",
+          f"acquires nothing or only a fit scoring under {R.CONFIDENT_FIT} (`CONFIDENT_FIT`: on a tight crop the plain "
+          "pass can fit an eye that passes the gate), and keeps the more confident of the two fits; later frames without "
+          "a face alternate between the two passes, so each frame costs one detection and such a face is found within "
+          "two frames. The evaluation below runs it the photo way: `zoom_pass_images` in the metrics counts the images "
+          "where it ran, `zoom_pass_acquired` those where its fit was kept.", "",
           f"Acquisition (`acquireStarts()`, `FaceTracker.acquire()`): detections scoring at least {R.ACQUIRE_MIN_SCORE} "
           "(lower ones let a wristwatch through the SDM gate on a face-free photo), best first; the best one is tried "
           "three ways (refined start, unrefined start, its axis-aligned box upright: on landmarks/val this rescues "
@@ -228,6 +229,12 @@ GATED_BEFORE_ZOOM_OUT = {"lm_val": 0.9955, "lm_val_tight": 0.9911, "lm_val640": 
                          "expr": 0.9771, "utk": 0.993, "video": 1.0}
 
 
+# ... and after the zoomed-out pass, before it also ran for unsure fits (CONFIDENT_FIT; commit 13fad79).
+GATED_BEFORE_CONFIDENT_FIT = {"lm_val": 0.9955, "lm_val_tight": 0.9955, "lm_val640": 1.0, "lm_val_small": 0.9911,
+                              "lm_val_rot": 0.9955, "lm_val_dark": 0.9911, "lm_val_tight_dark": 0.9955, "lm_val_yaw": 1.0,
+                              "expr": 0.9784, "utk": 0.994, "video": 1.0}
+
+
 def measured_gated(m):
     """{set: our recall after the SDM gate} of the evaluated sets."""
     return {k: r["ours"]["recall_sdm_gated"] for k, r in m["sets"].items() if "recall_sdm_gated" in r.get("ours", {})}
@@ -251,11 +258,12 @@ def gated_shortfall(m):
             + f"; with the scale sweep ({len(R.SCALE_SWEEP)} more starts for a detection whose other starts all fail), it "
             + before_after(GATED_BEFORE_SCALE_SWEEP, GATED_BEFORE_ZOOM_OUT)
             + f"; with the zoomed-out pass (tried where the plain one acquires nothing), it "
-            + before_after(GATED_BEFORE_ZOOM_OUT, measured_gated(m))
+            + before_after(GATED_BEFORE_ZOOM_OUT, GATED_BEFORE_CONFIDENT_FIT)
+            + f"; with that pass also tried where the plain one's fit scores under {R.CONFIDENT_FIT}, the more confident "
+            "fit kept, it " + before_after(GATED_BEFORE_CONFIDENT_FIT, measured_gated(m))
             + ". What is left (face by face, `evaluate_detector.SdmGate`): on faces/expressions and faces/utkface most "
             "misses are fits 5–15 % off the teacher's points scored under the threshold; on the rolled copies, starts "
-            "whose roll is 30–60° off; on a tight crop, a fit on an eye that passes the gate, so the zoomed-out pass "
-            "is not tried. "
+            "whose roll is 30–60° off. "
             "Next: a landmark-refinement CNN, or SDM training data beyond 300-W (small, tight, expressive faces): the SDM "
             "trained on 2,000 teacher-labelled photos too (`train_sdm.py --teacher-faces expr,utk`) raised expr to 98.5 % and "
             "utk to 99.7 % at the same threshold but lost rolled and dark faces (models/MODEL_CARD_sdm68.md), so it is not shipped.")

@@ -50,6 +50,16 @@ export function detectorInputSize(width, height, maxW = DETECTOR_INPUT.width, ma
 export const ZOOM_OUT = 2;
 
 /**
+ * On the first frame after reset() a fit from the plain pass scoring under this (SDM confidence) also
+ * gets the zoomed-out pass, and the more confident fit is kept: on a tight crop the plain pass can fit
+ * an eye that still passes the acquire gate (0.95), where the zoomed-out pass fits the face (0.998).
+ * Replayed on the recorded fits of evaluate_detector.py's sets, 0.97 rescues that face and runs the
+ * second pass on 1 of 224 tight crops and 13 of 1,526 expression photos (web/src/pipeline.js;
+ * the Python twin is detector_runtime.CONFIDENT_FIT).
+ */
+export const CONFIDENT_FIT = 0.97;
+
+/**
  * The resize of one frame size onto the network input: canvas = the frame centred on black `zoom`
  * times its size (zoom 1: the frame). Per input column i the two source taps (byte offsets xa/xb into
  * a row) and their weights wa/wb (1 - fx, fx; 0 for a tap off the frame, whose offset is clamped to a

@@ -7,7 +7,7 @@
 //   // an AumotionFrame (aumotionFrame.js), the same object every call: copyFrame() what you keep
 import { createFaceTracker } from './faceTracker.js';
 import { createAuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
-import { createFaceDetector, acquireStarts, ZOOM_OUT } from './faceDetector.js';
+import { createFaceDetector, acquireStarts, ZOOM_OUT, CONFIDENT_FIT } from './faceDetector.js';
 import { AuSmoother } from './auFilter.js';
 
 /**
@@ -32,7 +32,7 @@ export class Aumotion {
     this.regressor = regressor;
     this.smoother = smoother;
     this.detector = detector;
-    this._fresh = true; // no detection since the start or reset(): see _detectAndAcquire
+    this._fresh = true; // no detection since the start or reset(): see _firstAcquire
     this._zoomOut = 1; // the detector pass the next frame without a face takes
   }
 
@@ -76,26 +76,48 @@ export class Aumotion {
   }
 
   // The detector's two passes (faceDetector.js ZOOM_OUT): the plain one, and the zoomed-out one for a
-  // face larger than the frame. The first detection after reset() (a photo is one frame) tries the
-  // second when the first acquires nothing; later frames without a face alternate between them, so
-  // each costs one detection and a face that fills the frame is found within two frames.
+  // face larger than the frame. Later frames without a face alternate between them, so each costs one
+  // detection and a face that fills the frame is found within two frames.
   async _detectAndAcquire(frame, data, width, height, timeMs) {
-    const passes = this._fresh ? [1, ZOOM_OUT] : [this._zoomOut];
-    this._fresh = false;
-    for (const zoomOut of passes) {
-      const faces = await this.detector.detect(data, width, height, { zoomOut });
-      if (faces.length) frame = this.tracker.acquire(null, width, height, acquireStarts(faces), timeMs);
-      this._zoomOut = frame.face || zoomOut !== 1 ? 1 : ZOOM_OUT;
-      if (frame.face) break;
-    }
+    if (this._fresh) return this._firstAcquire(frame, data, width, height, timeMs);
+    const zoomOut = this._zoomOut;
+    frame = (await this._acquirePass(data, width, height, zoomOut, timeMs)).frame ?? frame;
+    this._zoomOut = frame.face || zoomOut !== 1 ? 1 : ZOOM_OUT;
     return frame;
+  }
+
+  // The first detection after reset() (a photo is one frame): the plain pass, then the zoomed-out one
+  // when the plain one acquires nothing or only a fit under CONFIDENT_FIT; the more confident fit is kept.
+  async _firstAcquire(frame, data, width, height, timeMs) {
+    this._fresh = false;
+    this._zoomOut = 1;
+    const plain = await this._acquirePass(data, width, height, 1, timeMs);
+    frame = plain.frame ?? frame;
+    if (frame.face && frame.confidence >= CONFIDENT_FIT) return frame;
+    const plainConfidence = frame.face ? frame.confidence : -Infinity;
+    const zoomed = await this._acquirePass(data, width, height, ZOOM_OUT, timeMs);
+    if (!zoomed.frame) return frame; // nothing detected: the tracker still holds the plain pass's fit
+    // (the tracker's frame is one object: it now holds the zoomed-out pass's fit, if any)
+    if (zoomed.frame.face && zoomed.frame.confidence > plainConfidence) return zoomed.frame;
+    if (plainConfidence === -Infinity) return zoomed.frame; // neither pass acquired
+    // the plain pass's fit was the better one: fit it again (the same starts on the same frame give the same fit)
+    return this.tracker.acquire(null, width, height, plain.starts, timeMs);
+  }
+
+  // One detector pass and an acquire from its starts: { frame: the acquired frame, or null when the
+  // pass detected nothing (the tracker is left as it was), starts }.
+  async _acquirePass(data, width, height, zoomOut, timeMs) {
+    const faces = await this.detector.detect(data, width, height, { zoomOut });
+    if (!faces.length) return { frame: null, starts: [] };
+    const starts = acquireStarts(faces);
+    return { frame: this.tracker.acquire(null, width, height, starts, timeMs), starts };
   }
 
   /** A new sequence (another video): forgets the tracked face and restarts frame indices. */
   reset() {
     this.tracker.reset();
     this.smoother?.reset();
-    this._fresh = true; // its first detection may take both passes
+    this._fresh = true; // its first detection may take both passes (_firstAcquire)
     this._zoomOut = 1;
   }
 
