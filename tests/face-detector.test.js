@@ -11,8 +11,8 @@ import { spawnSync } from 'node:child_process';
 import { join } from 'node:path';
 import jpeg from 'jpeg-js';
 import { PNG } from 'pngjs';
-import { createFaceDetector, detectorInputSize, acquireStarts, ZOOM_OUT, CONFIDENT_FIT } from '../web/src/faceDetector.js';
-import { createAumotion, Aumotion } from '../web/src/pipeline.js';
+import { createFaceDetector, detectorInputSize, acquireStarts, refinedStarts, ZOOM_OUT, CONFIDENT_FIT } from '../web/src/faceDetector.js';
+import { createAumotion, Aumotion, detectAndAcquire } from '../web/src/pipeline.js';
 import { createFaceTracker } from '../web/src/faceTracker.js';
 import { ROOT, warpFrame, HAVE_FFMPEG, SKIP_FFMPEG } from './helpers/fixtures.js';
 import { crop, tightCrop, iou, hits, lcg, darken } from './helpers/faceImages.js';
@@ -80,15 +80,44 @@ test('makes the SDM starts the Python twin makes from the same detections (acqui
   // VECTORS.starts: detection lists across the score thresholds, refined or not, rolled, and what
   // detector_runtime.py acquire_starts() made of them (the evaluation's starts are the pipeline's).
   assert.ok(VECTORS.starts.length >= 4);
+  // Also without the sweeps (a deferred refinement's first try) and refinedStarts() (its second).
   for (const [n, c] of VECTORS.starts.entries()) {
-    const got = acquireStarts(c.detections);
-    assert.equal(got.length, c.python.length, `list ${n}: ${got.length} starts vs Python ${c.python.length}`);
-    got.forEach((st, k) => {
-      const want = c.python[k];
-      assert.ok(Math.abs(st.roll - want.roll) < 1e-5, `list ${n} start ${k}: roll ${st.roll} vs ${want.roll}`);
-      for (let q = 0; q < 4; q++) assert.ok(Math.abs(st.upright[q] - want.upright[q]) < 1e-4, `list ${n} start ${k}: upright[${q}] ${st.upright[q]} vs ${want.upright[q]}`);
-    });
+    const kinds = { python: acquireStarts(c.detections), no_sweeps: acquireStarts(c.detections, undefined, undefined, { sweeps: false }), refined: refinedStarts(c.detections[0], c.detections.slice(1)) };
+    for (const [kind, got] of Object.entries(kinds)) {
+      const wants = c[kind];
+      assert.equal(got.length, wants.length, `list ${n} ${kind}: ${got.length} starts vs Python ${wants.length}`);
+      got.forEach((st, k) => {
+        const want = wants[k];
+        assert.ok(Math.abs(st.roll - want.roll) < 1e-5, `list ${n} ${kind} start ${k}: roll ${st.roll} vs ${want.roll}`);
+        for (let q = 0; q < 4; q++) assert.ok(Math.abs(st.upright[q] - want.upright[q]) < 1e-4, `list ${n} ${kind} start ${k}: upright[${q}] ${st.upright[q]} vs ${want.upright[q]}`);
+      });
+    }
   }
+});
+
+test('deferRefine: a detection that needs refining comes back unrefined and refinable, and refineDetection() refines it as detect() does', async () => {
+  let deferred = 0;
+  for (const c of VECTORS.cases) {
+    const face = PNG.sync.read(Buffer.from(c.png, 'base64'));
+    const W = c.width, H = c.height, data = new Uint8Array(W * H * 4);
+    const r = lcg(c.seed);
+    for (let i = 0; i < data.length; i++) { const v = Math.floor(r() * 256); data[i] = (i & 3) === 3 ? 255 : v; }
+    for (let j = 0; j < face.height; j++) data.set(face.data.subarray(j * face.width * 4, (j + 1) * face.width * 4), ((c.at[1] + j) * W + c.at[0]) * 4);
+    const now = await detector.detect(data, W, H), later = await detector.detect(data, W, H, { deferRefine: true });
+    assert.equal(later.length, now.length);
+    if (!now[0].refined) {
+      assert.equal(later[0].refined, false);
+      assert.equal(later[0].refinable, false, `${c.photo}: nothing to refine`);
+      continue;
+    }
+    deferred++;
+    assert.equal(later[0].refined, false);
+    assert.equal(later[0].refinable, true);
+    assert.deepEqual(later[0].box, now[0].first.box);
+    assert.deepEqual(await detector.refineDetection(data, W, H, later[0]), { ...now[0] });
+  }
+  assert.ok(deferred >= 1, 'a test-vector face whose refinement is deferred');
+  await assert.rejects(detector.refineDetection(new Uint8Array(4), 2, 2, {}), (e) => e.code === 'BAD_ARGUMENT');
 });
 
 test('finds every tight-cropped face (forehead cut), with an accurate landmark box', async () => {
@@ -257,7 +286,7 @@ test('a face larger than the frame (cropped inside its landmark box) is acquired
   const aumotion = await createAumotion({ au: false });
   const calls = [];
   const detect = aumotion.detector.detect.bind(aumotion.detector);
-  aumotion.detector.detect = (px, w, h, o) => { calls.push(o?.zoomOut ?? 1); return detect(px, w, h, o); };
+  aumotion.detector.detect = (px, w, h, o) => { calls.push(`${o?.zoomOut ?? 1}${o?.deferRefine ? ' deferred' : ''}`); return detect(px, w, h, o); };
   try {
     let plainOnly = 0, pipeline = 0;
     for (const f of FACES) {
@@ -273,12 +302,13 @@ test('a face larger than the frame (cropped inside its landmark box) is acquired
       if (frame.face && iou(frame.box, gt) >= 0.5) pipeline++;
     }
     assert.ok(pipeline >= FACES.length - 3 && pipeline >= plainOnly + 3, `acquired ${pipeline}/${FACES.length} (the plain pass alone: ${plainOnly})`);
-    // a face-free sequence: the first frame after reset() tries both passes, later ones alternate, one detection each
+    // a face-free sequence: the first frame after reset() tries both passes (refining up front: a photo gets
+    // the best first fit), later ones alternate, one detection each (refinement deferred: re-acquisition)
     const empty = new Uint8Array(320 * 240 * 4).fill(90);
     aumotion.reset();
     calls.length = 0;
     for (let i = 0; i < 4; i++) assert.equal((await aumotion.process(empty, 320, 240, i * 33)).face, false);
-    assert.deepEqual(calls, [1, ZOOM_OUT, 1, ZOOM_OUT, 1]);
+    assert.deepEqual(calls, ['1', `${ZOOM_OUT}`, '1 deferred', `${ZOOM_OUT} deferred`, '1 deferred']);
   } finally {
     await aumotion.dispose();
   }
@@ -312,6 +342,33 @@ test('the first frame after reset() keeps the more confident of the two passes\'
   // nothing from the plain pass
   assert.deepEqual(await run(null, 0.95), { pass: ZOOM_OUT, confidence: 0.95, calls: ['detect 1', 'acquire 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`] });
   assert.deepEqual(await run(undefined, null), { pass: 0, confidence: 0, calls: ['detect 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`] });
+});
+
+test('detectAndAcquire with deferRefine (re-acquisition) refines the best detection only when the fits from its unrefined starts fail', async () => {
+  const run = async ({ refinable, unrefinedFits }) => {
+    const calls = [];
+    const det = { score: 0.9, box: [10, 10, 40, 40], upright: [10, 10, 40, 40], roll: 0, refined: false, refinable };
+    const detector = {
+      detect: async (px, w, h, o) => { calls.push(`detect deferRefine=${o.deferRefine}`); return [det]; },
+      refineDetection: async (px, w, h, d) => { calls.push('refine'); assert.equal(d, det); return { ...det, upright: [99, 12, 38, 38], refined: true, refinable: false }; },
+    };
+    const frame = { face: false };
+    const tracker = {
+      acquire: (px, w, h, starts) => {
+        const refinedFirst = starts[0].upright[0] === 99;
+        calls.push(`acquire ${refinedFirst ? 'refined' : 'unrefined'} (${starts.length} starts)`);
+        return Object.assign(frame, { face: refinedFirst || unrefinedFits });
+      },
+    };
+    const r = await detectAndAcquire(detector, tracker, new Uint8Array(64 * 64 * 4), 64, 64, { deferRefine: true });
+    return { face: r.frame.face, calls };
+  };
+  const sweeps = acquireStarts([{ score: 0.9, box: [10, 10, 40, 40], upright: [10, 10, 40, 40], roll: 0 }]).length;
+  assert.deepEqual(await run({ refinable: true, unrefinedFits: true }), { face: true, calls: ['detect deferRefine=true', 'acquire unrefined (2 starts)'] });
+  assert.deepEqual(await run({ refinable: true, unrefinedFits: false }),
+    { face: true, calls: ['detect deferRefine=true', 'acquire unrefined (2 starts)', 'refine', `acquire refined (${sweeps - 1} starts)`] });
+  // nothing to refine: every start at once, sweeps included
+  assert.deepEqual(await run({ refinable: false, unrefinedFits: false }), { face: false, calls: ['detect deferRefine=true', `acquire unrefined (${sweeps} starts)`] });
 });
 
 test('rejects bad input', async () => {

@@ -123,11 +123,11 @@ def needs_refine(det, scale):
     return side < REFINE_BELOW or abs(det["roll"]) > REFINE_ROLL
 
 
-def with_upright(det):
+def with_upright(det, refinable=False):
     """An unrefined detection's upright box: same centre, upright_size() sides."""
     x, y, w, h = det["box"]
     side, _ = upright_size(det["box"], det["roll"])
-    return dict(det, refined=False, upright=[x + w / 2 - side / 2, y + h / 2 - side / 2, side, side])
+    return dict(det, refined=False, refinable=refinable, upright=[x + w / 2 - side / 2, y + h / 2 - side / 2, side, side])
 
 
 def refine_warp(rgb, cx, cy, side, roll, size=None, face=None):
@@ -208,8 +208,9 @@ def acquire_starts(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE, scale_sweep=
     return [start for start, _ in acquire_starts_owned(dets, max_starts, min_score, scale_sweep)]
 
 
-def acquire_starts_owned(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE, scale_sweep=True):
-    """acquire_starts() with the index (among the detections tried) of the detection each start is from."""
+def acquire_starts_owned(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE, scale_sweep=True, sweeps=True):
+    """acquire_starts() with the index (among the detections tried) of the detection each start is from
+    (`sweeps=False`: without the roll and scale sweeps, the first try of a deferred refinement)."""
     out = []
     tried = [d for d in dets if d["score"] >= min_score]
     for i, d in enumerate(tried):
@@ -220,15 +221,33 @@ def acquire_starts_owned(dets, max_starts=6, min_score=ACQUIRE_MIN_SCORE, scale_
                 out.append(((with_upright(dict(f, level=0))["upright"], f["roll"]), 0))
             out.append(((list(f["box"]), 0.0), 0))
     out = out[:max_starts]
-    if tried and tried[0]["score"] >= ROLL_SWEEP_MIN_SCORE:
-        for dr in ROLL_SWEEP:
-            roll = tried[0]["roll"] + dr
-            out.append(((with_upright(dict(tried[0], roll=roll))["upright"], roll), 0))
-        if scale_sweep:
-            x, y, w, h = tried[0]["upright"]
-            for k in SCALE_SWEEP:
-                out.append((([x + w * (1 - k) / 2, y + h * (1 - k) / 2, w * k, h * k], tried[0]["roll"]), 0))
+    if tried and sweeps:
+        out += sweep_starts_owned(tried[0], scale_sweep)
     return out
+
+
+def sweep_starts_owned(d, scale_sweep=True):
+    """The best detection's roll sweep, then scale sweep, when it scores ROLL_SWEEP_MIN_SCORE."""
+    if not d["score"] >= ROLL_SWEEP_MIN_SCORE:
+        return []
+    out = []
+    for dr in ROLL_SWEEP:
+        roll = d["roll"] + dr
+        out.append(((with_upright(dict(d, roll=roll))["upright"], roll), 0))
+    if scale_sweep:
+        x, y, w, h = d["upright"]
+        for k in SCALE_SWEEP:
+            out.append((([x + w * (1 - k) / 2, y + h * (1 - k) / 2, w * k, h * k], d["roll"]), 0))
+    return out
+
+
+def refined_starts_owned(refined, others=(), max_starts=6, min_score=ACQUIRE_MIN_SCORE):
+    """After a deferred refinement, once the best detection's unrefined starts failed: the starts
+    acquire_starts_owned([refined] + others) makes less those two (the refined upright box, the other
+    detections', the sweeps around the refined one; web/src/faceDetector.js refinedStarts)."""
+    rest = [d for d in others if d["score"] >= min_score][:max_starts - (3 if refined.get("refined") else 2)]
+    return ([((refined["upright"], refined["roll"]), 0)] + [((d["upright"], d["roll"]), i + 1) for i, d in enumerate(rest)]
+            + sweep_starts_owned(refined))
 
 
 class OnnxDetector:
@@ -240,15 +259,22 @@ class OnnxDetector:
         self.sess = ort.InferenceSession(str(path), sess_options=o, providers=["CPUExecutionProvider"])
         self.threshold = threshold
 
-    def __call__(self, rgb, threshold=None, max_w=IN_W, max_h=IN_H, refine_top=1, zoom_out=1):
-        """Faces in `rgb`, best first; `zoom_out` = ZOOM_OUT: the zoomed-out pass (zoomed_out())."""
+    def __call__(self, rgb, threshold=None, max_w=IN_W, max_h=IN_H, refine_top=1, zoom_out=1, defer_refine=False):
+        """Faces in `rgb`, best first; `zoom_out` = ZOOM_OUT: the zoomed-out pass (zoomed_out());
+        `defer_refine` (the pipeline's re-acquisition, web/src/pipeline.js detectAndAcquire): refine nothing
+        now; one that needs it comes back `refinable`, for self.refine() when its unrefined starts fail."""
         canvas, (ox, oy) = zoomed_out(rgb, zoom_out) if zoom_out != 1 else (rgb, (0, 0))
         x, s = preprocess(canvas, max_w, max_h)
         outs = self.sess.run(None, {"image": x})
         h, w = rgb.shape[:2]
         dets = decode(outs, s, self.threshold if threshold is None else threshold, frame=(w, h, zoom_out, ox, oy))
         # refined from the frame itself (black outside it, as the canvas is)
-        return [refine(self.sess, rgb, d) if i < refine_top and needs_refine(d, s) else with_upright(d) for i, d in enumerate(dets)]
+        return [refine(self.sess, rgb, d) if i < refine_top and needs_refine(d, s) and not defer_refine
+                else with_upright(d, refinable=i < refine_top and needs_refine(d, s)) for i, d in enumerate(dets)]
+
+    def refine(self, rgb, det):
+        """A `refinable` detection of `rgb` refined (web/src/faceDetector.js refineDetection)."""
+        return dict(refine(self.sess, rgb, det), refinable=False)
 
 
 # A face that fills the frame or more (a user leaning in, a profile picture with the forehead cut)

@@ -39,7 +39,8 @@ sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE.parent / "tools"))
 from common import ROOT, SHARED, load_labels, read_rgb, rolled_copy, tight_crop  # noqa: E402
-from detector_runtime import CONFIDENT_FIT, ZOOM_OUT, OnnxDetector, acquire_starts_owned  # noqa: E402
+from detector_runtime import (ACQUIRE_MIN_SCORE, CONFIDENT_FIT, ZOOM_OUT, OnnxDetector, acquire_starts_owned,  # noqa: E402
+                              refined_starts_owned)
 from mp68 import mp_to_68, pick_face  # noqa: E402
 
 MODEL = ROOT / "models" / "face_detector.onnx"
@@ -211,6 +212,33 @@ def gate_starts(gate, gray, W, H, owned, prior):
     return gated
 
 
+def gate_detections(gate, det, rgb, gray, dets, counts):
+    """Ours through the SDM gate as web/src/pipeline.js detectAndAcquire tries them: every detection's
+    acquire_starts_owned() or, when the best one's refinement is deferred (re-acquisition), its unrefined
+    starts first and, when they fail, it refined (counts["refine_runs"]) with refined_starts_owned()."""
+    H, W = rgb.shape[:2]
+    if not (dets and dets[0].get("refinable") and dets[0]["score"] >= ACQUIRE_MIN_SCORE):
+        return gate_starts(gate, gray, W, H, acquire_starts_owned(dets), prior=0)
+    gated = gate_starts(gate, gray, W, H, acquire_starts_owned(dets[:1], sweeps=False), prior=0)
+    if gated:   # the best one is acquired; the others' starts as a refinement would have left them
+        rest = [(st, i) for st, i in refined_starts_owned(dict(dets[0], refined=True), dets[1:]) if i != 0]
+    else:
+        counts["refine_runs"] += 1
+        rest = refined_starts_owned(det.refine(rgb, dets[0]), dets[1:])
+    return gated + gate_starts(gate, gray, W, H, rest, prior=0)
+
+
+def tally_gated(a, gated, gts, pts):
+    """Adds an image's gated fits to a set's counts: hits, false positives and, with hand labels `pts`,
+    the NME of the fit kept for each face (what the pipeline gives; None: the face is missed)."""
+    hit, fp, _ = score([g for g, _, _ in gated], gts)
+    a["hit_gated"] += sum(hit)
+    a["fp_gated"] += fp
+    for g, gt_pts in zip(gts, pts or ()):
+        kept = [sh for gb, sh, _ in gated if hits(gb, g)]
+        a["nme_kept"].append(min(nme(sh, gt_pts) for sh in kept) if kept else None)
+
+
 def nme(shape, gt):
     return float(np.linalg.norm(shape - gt, axis=1).mean() / np.linalg.norm(gt[36] - gt[45]))
 
@@ -263,7 +291,9 @@ def main():
     ms_ours = []
     for name in names:
         items = sets[name][:args.limit] if args.limit else sets[name]
-        acc = {k: dict(hit=0, fp=0, fp_gated=0, hit_gated=0, ious=[], nme=[], zoom_pass=0, zoom_pass_found=0) for k in ("ours", "mediapipe", "haar")}
+        acc = {k: dict(hit=0, fp=0, fp_gated=0, hit_gated=0, ious=[], nme=[], zoom_pass=0, zoom_pass_found=0, refine_runs=0,
+                       refined_upfront=0, nme_kept=[]) for k in ("ours", "mediapipe", "haar")}
+        acc["reacquire"] = dict(hit_gated=0, fp_gated=0, refine_runs=0, nme_kept=[])
         n_faces = sum(len(d["gts"]) for d in items)
         t_set = time.time()
         for k, d in enumerate(items):
@@ -275,8 +305,10 @@ def main():
             ours = det(rgb)
             ms_ours.append((time.perf_counter() - t) * 1000) if (W, H) == (640, 480) else None
             methods = {"ours": [(o["box"], o["roll"], o["upright"]) for o in ours]}
-            # the starts and which detection each belongs to (the best detection has up to 5)
-            owned = acquire_starts_owned(ours)
+            acc["ours"]["refined_upfront"] += bool(ours) and bool(ours[0].get("refined"))
+            # the same frame re-acquired in a video (pipeline.js: one plain pass, the refinement deferred)
+            tally_gated(acc["reacquire"], gate_detections(gate, det, rgb, gray, det(rgb, defer_refine=True), acc["reacquire"]),
+                        gts, d["pts"] if name.startswith("lm_val") else None)
             if mp is not None:
                 faces = d["mp"] if d.get("mp") is not None else mp(rgb)
                 methods["mediapipe"] = [(box68(mp_to_68(f)), 0.0, None) for f in faces]
@@ -294,21 +326,19 @@ def main():
                 # one of its starts passes); Haar as process() fits each box with the detector prior
                 # (both with FaceTracker::acquireFrom's refits)
                 if meth == "ours":
-                    gated = gate_starts(gate, gray, W, H, owned, prior=0)
+                    gated = gate_detections(gate, det, rgb, gray, ours, a)
                     sure = max((c for _, _, c in gated), default=-1.0)
                     if sure < CONFIDENT_FIT:
                         # nothing acquired, or only an unsure fit: the zoomed-out pass, as the pipeline's first
                         # detection after reset() (a photo); the pass with the more confident fit is kept
-                        zoomed = gate_starts(gate, gray, W, H, acquire_starts_owned(det(rgb, zoom_out=ZOOM_OUT)), prior=0)
+                        zoomed = gate_detections(gate, det, rgb, gray, det(rgb, zoom_out=ZOOM_OUT), a)
                         a["zoom_pass"] += 1
                         if zoomed and max(c for _, _, c in zoomed) > sure:
                             gated = zoomed
                             a["zoom_pass_found"] += 1
                 else:
                     gated = gate_starts(gate, gray, W, H, [((b, 0.0), i) for i, (b, _, _) in enumerate(dl)], prior=1)
-                hitg, fpg, _ = score([g for g, _, _ in gated], gts)
-                a["hit_gated"] += sum(hitg)
-                a["fp_gated"] += fpg
+                tally_gated(a, gated, gts, d["pts"] if name.startswith("lm_val") else None)
                 # NME of the fit from the detection matching each labelled face (hand labels only)
                 if name.startswith("lm_val"):
                     for g, gt_pts in zip(gts, d["pts"]):
@@ -325,6 +355,10 @@ def main():
                     if cand:
                         acc["mediapipe"]["nme"].append(nme(mp_to_68(cand[0]), gt_pts))
         row = {"images": len(items), "faces": n_faces}
+        re = acc.pop("reacquire")
+        kept = [v for v in re["nme_kept"] if v is not None]
+        row["ours_reacquire"] = {"recall_sdm_gated": re["hit_gated"] / max(1, n_faces), "fp_per_image_sdm_gated": re["fp_gated"] / max(1, len(items)),
+                                 "refine_runs_deferred": re["refine_runs"], "nme_kept": float(np.mean(kept)) if kept else None}
         for meth, a in acc.items():
             if meth == "mediapipe" and mp is None or meth == "haar" and haar is None:
                 continue
@@ -336,19 +370,26 @@ def main():
                 r["fp_per_image_sdm_gated"] = a["fp_gated"] / max(1, len(items))
             if meth == "ours":
                 r["zoom_pass_images"], r["zoom_pass_acquired"] = a["zoom_pass"], a["zoom_pass_found"]
+                r["refined_images"] = a["refined_upfront"]
             if a["nme"]:
                 r["nme_fit_from_box"] = float(np.mean(a["nme"])) if meth != "mediapipe" else None
                 r["nme_median"] = float(np.median(a["nme"]))
                 if meth == "mediapipe":
                     r["nme_mesh_mapped_to_68"] = float(np.mean(a["nme"]))
                 r["nme_faces"] = len(a["nme"])
+            if a["nme_kept"]:
+                kept = [v for v in a["nme_kept"] if v is not None]
+                r["nme_kept"] = float(np.mean(kept)) if kept else None
+                r["nme_kept_miss_as_10pct"] = float(np.mean([0.10 if v is None else v for v in a["nme_kept"]]))
             row[meth] = r
         results["sets"][name] = row
         print(f"{name} ({len(items)} images, {n_faces} faces, {time.time()-t_set:.0f}s): " + "; ".join(
             f"{m} recall {row[m]['recall']:.3f} fp {row[m]['fp_per_image']:.3f}" +
             (f" gated {row[m]['recall_sdm_gated']:.3f}/{row[m]['fp_per_image_sdm_gated']:.3f}" if 'recall_sdm_gated' in row[m] else "") +
             (f" nme {row[m].get('nme_fit_from_box') or row[m].get('nme_mesh_mapped_to_68'):.4f}" if row[m].get('nme_faces') else "")
-            for m in ("ours", "mediapipe", "haar") if m in row), flush=True)
+            for m in ("ours", "mediapipe", "haar") if m in row)
+            + f"; ours re-acquired gated {row['ours_reacquire']['recall_sdm_gated']:.3f}/{row['ours_reacquire']['fp_per_image_sdm_gated']:.3f}"
+            f" ({row['ours_reacquire']['refine_runs_deferred']} refinements)", flush=True)
     if ms_ours:
         results["python_ort_ms_640x480"] = {"median": float(np.median(ms_ours)), "frames": len(ms_ours),
                                            "note": "onnxruntime (Python, 1 thread) incl. resize+decode; the browser figure is in the model card"}

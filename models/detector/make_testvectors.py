@@ -15,7 +15,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from common import ROOT, read_rgb  # noqa: E402
-from detector_runtime import OnnxDetector, acquire_starts, with_upright  # noqa: E402
+from detector_runtime import OnnxDetector, acquire_starts, acquire_starts_owned, refined_starts_owned, with_upright  # noqa: E402
 
 
 def lcg_frame(seed, w, h):
@@ -79,8 +79,12 @@ def starts_cases():
         [det([50, 50, 80, 80], 0.28, 0.0)],
         [det([220, 140, 90, 95], 0.66, -0.78, refined=True)] + [det([40 * k, 10, 30, 30], 0.31 + 0.01 * k, 0.0) for k in range(6)],
     ]
-    return [{"detections": ds, "python": [{"upright": [round(float(v), 6) for v in up], "roll": round(float(r), 6)}
-                                           for up, r in acquire_starts(ds)]} for ds in lists]
+    def starts(owned):
+        return [{"upright": [round(float(v), 6) for v in up], "roll": round(float(r), 6)} for (up, r), _ in owned]
+    # python: acquire_starts(); no_sweeps: without the sweeps (a deferred refinement's first try);
+    # refined: refined_starts_owned() of the best detection as if it were the refined one, and the others
+    return [{"detections": ds, "python": starts(acquire_starts_owned(ds)), "no_sweeps": starts(acquire_starts_owned(ds, sweeps=False)),
+             "refined": starts(refined_starts_owned(ds[0], ds[1:]))} for ds in lists]
 
 
 if __name__ == "__main__":

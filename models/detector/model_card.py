@@ -64,7 +64,14 @@ def main():
           f"it, its upright box side scaled to {R.REFINE_FACE:.0f} px in a {R.REFINE_SIZE}×{R.REFINE_SIZE} input, from "
           "the full-resolution frame, and the same network runs again (a second onnxruntime session, so neither re-plans); "
           "its box and residual roll give the SDM start (`upright` box + `roll`). Large upright faces skip it (they gain "
-          "little, and it keeps a webcam frame under 3 ms).", "",
+          "little). On re-acquisition in a video the pipeline defers it (`detect(..., { deferRefine: true })`, "
+          "`defer_refine=True` here, pipeline.js `detectAndAcquire`): the best detection is refined (`refineDetection()`) "
+          "only when the SDM fits from its two unrefined starts (its upright box, its axis-aligned box) fail, and then "
+          "the starts refining up front would have made follow (`refinedStarts()`), so no start is lost and most such "
+          "frames cost one network run; the first frame after `reset()` (a photo) still refines up front, since the "
+          "unrefined start fits small faces a little worse and a photo has no next frame to correct it. The table "
+          "below is the photo way; its last column is the same frames re-acquired (one plain pass, refinement "
+          "deferred; `ours_reacquire` in the metrics, with `refine_runs_deferred`).", "",
           f"**Zoomed-out pass** (`detect(..., {{ zoomOut: {R.ZOOM_OUT} }})`, `detector_runtime.zoomed_out`): a face that "
           "fills the frame or more (a user leaning in; a profile picture with the forehead cut) is larger than the faces "
           "the network proposes well, and on tight crops its detections land on an eye. This pass runs the same network "
@@ -123,20 +130,24 @@ def main():
           f"threshold ({m['sdm_acquire_threshold']:.2f}); both with the acquire refits (`FaceTracker::acquireFrom`: a fit and two more from its similarity). "
           "MediaPipe = its own detector + landmarker (`detect()` in IMAGE mode, 4 faces), not gated. "
           "FP/image: detections that hit no face. NME: outer-eye-normalised 68-point error of the SDM fit from each "
-          "detector's box (MediaPipe: its mesh mapped to 68 points), on faces it found.", "",
-          "| set | faces | ours raw recall | **ours gated recall** | ours gated FP/img | MediaPipe recall | MediaPipe FP/img | Haar raw recall | Haar gated recall | Haar gated FP/img | NME ours / MediaPipe / Haar |",
-          "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "detector's box (MediaPipe: its mesh mapped to 68 points), on faces it found; \"kept\": of the fit the "
+          "gate keeps (what the pipeline gives; for ours a deferred refinement's fit where the first start failed), "
+          "and in brackets with each missed face counted as 10 %.", "",
+          "| set | faces | ours raw recall | **ours gated recall** | ours gated FP/img | MediaPipe recall | MediaPipe FP/img | Haar raw recall | Haar gated recall | Haar gated FP/img | NME ours / MediaPipe / Haar | NME kept: ours / Haar (a miss = 10 %) | ours re-acquired: gated recall / FP / NME kept / refinements run |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for k, row in m["sets"].items():
         o, mp, h = row.get("ours", {}), row.get("mediapipe", {}), row.get("haar", {})
         nm = (" / ".join("–" if x is None else f"{x:.4f}" for x in (o.get("nme_fit_from_box"), mp.get("nme_mesh_mapped_to_68"), h.get("nme_fit_from_box")))
               + (f" (ours median {o['nme_median']:.4f})" if "nme_median" in o else "")) if o.get("nme_faces") else "–"
         L.append(f"| {SET_NAMES.get(k, k)} | {row['faces']} | {pct(o.get('recall'))} | **{pct(o.get('recall_sdm_gated'))}** | "
                  f"{o.get('fp_per_image_sdm_gated', 0):.3f} | {pct(mp.get('recall'))} | {mp.get('fp_per_image', 0):.3f} | "
-                 f"{pct(h.get('recall'))} | {pct(h.get('recall_sdm_gated'))} | {h.get('fp_per_image_sdm_gated', 0):.3f} | {nm} |")
+                 f"{pct(h.get('recall'))} | {pct(h.get('recall_sdm_gated'))} | {h.get('fp_per_image_sdm_gated', 0):.3f} | {nm} | {kept_nme(o, h)} | {reacquired(row)} |")
     L.append("")
     if t:
         f, nr, nf, hr = t["face"]["total"], t["faceNoRefine"]["total"], t["noFace"]["total"], t["haarDetectAndFit"]["total"]
         sf = t["smallFaces"]["total"]
+        w, wr = (t["webcamFace"]["total"], t["webcamFaceRefined"]["total"]) if "webcamFace" in t else (None, None)
+        sd = t["smallFacesDeferred"]["total"] if "smallFacesDeferred" in t else None
         L += ["## Speed (Chromium, 1 onnxruntime-web thread, 640×480)",
               f"`node models/detector/time_chromium.mjs` ({t['at'][:16]}, {t['cores']} cores shared with other jobs: load "
               f"{t['load'][0]:.1f} before, {t['loadAfter'][0]:.1f} after; the medians carry that load, p10 is the "
@@ -144,12 +155,16 @@ def main():
               "| frame | p10 ms | p25 ms | median ms | p90 ms |", "|---|---|---|---|---|",
               f"| a large upright face (~40 % of the height: not refined) | {f['p10']:.2f} | {f['p25']:.2f} | {f['median']:.2f} | {f['p90']:.2f} |",
               f"| the same, refinement off | {nr['p10']:.2f} | {nr['p25']:.2f} | {nr['median']:.2f} | {nr['p90']:.2f} |",
-              f"| a group photo, faces ~15 % of the height (the best detection refined) | {sf['p10']:.2f} | {sf['p25']:.2f} | {sf['median']:.2f} | {sf['p90']:.2f} |",
+              *([f"| the face at ~30 % of the height (~41 input px), re-acquired (`deferRefine`: refined only if its unrefined starts fail) | {w['p10']:.2f} | {w['p25']:.2f} | {w['median']:.2f} | {w['p90']:.2f} |",
+                 f"| the same, first frame (refined up front) | {wr['p10']:.2f} | {wr['p25']:.2f} | {wr['median']:.2f} | {wr['p90']:.2f} |"]
+                if w else []),
+              f"| a group photo, faces ~15 % of the height, first frame (the best detection refined) | {sf['p10']:.2f} | {sf['p25']:.2f} | {sf['median']:.2f} | {sf['p90']:.2f} |",
+              *([f"| the same, re-acquired (`deferRefine`) | {sd['p10']:.2f} | {sd['p25']:.2f} | {sd['median']:.2f} | {sd['p90']:.2f} |"] if sd else []),
               f"| face-free (nothing to refine) | {nf['p10']:.2f} | {nf['p25']:.2f} | {nf['median']:.2f} | {nf['p90']:.2f} |",
               f"| Haar cascade path for comparison (`reset()` + `process()`: detect + fit) | {hr['p10']:.1f} | {hr['p25']:.1f} | {hr['median']:.1f} | {hr['p90']:.1f} |",
               ""]
         if "python_ort_ms_640x480" in m:
-            L += [f"Python onnxruntime (1 thread, incl. resize, decode, refinement) on the 640×480 evaluation frames: median "
+            L += [f"Python onnxruntime (1 thread, incl. resize, decode, refinement up front) on the 640×480 evaluation frames: median "
                   f"{m['python_ort_ms_640x480']['median']:.2f} ms over {m['python_ort_ms_640x480']['frames']} frames.", ""]
     # the issue's bar, set by set
     L += ["## The bar of issue #13 (recall ≥ MediaPipe's, FP/image ≤ 0.01 after the SDM gate, ≤ 3 ms a frame)", "",
@@ -161,9 +176,11 @@ def main():
         d = o["recall_sdm_gated"] - mp["recall"]
         L.append(f"| {k} | {100 * d:+.1f} points | {'yes' if d >= -1e-9 else '**no**'} | {'yes' if o['fp_per_image_sdm_gated'] <= 0.01 else '**no**'} |")
     if t:
-        worst = max(t["face"]["total"]["median"], t["smallFaces"]["total"]["median"], t["noFace"]["total"]["median"])
-        best = max(t["face"]["total"]["p10"], t["smallFaces"]["total"]["p10"], t["noFace"]["total"]["p10"])
-        L += ["", f"Time: the slowest of the three 640×480 frames above costs {best:.2f} ms (p10) / {worst:.2f} ms (median) "
+        # the frame rate's bar: what a frame without a tracked face costs in a running video (re-acquisition)
+        keys = ("face", "webcamFace", "smallFacesDeferred", "noFace") if "smallFacesDeferred" in t else ("face", "smallFaces", "noFace")
+        timed = [t[k]["total"] for k in keys if k in t]
+        worst, best = max(x["median"] for x in timed), max(x["p10"] for x in timed)
+        L += ["", f"Time: the slowest of the {len(timed)} 640×480 frames above as re-acquisition detects them costs {best:.2f} ms (p10) / {worst:.2f} ms (median) "
               f"in Chromium with 1 thread: {'met' if worst <= 3 else 'met only in the least-disturbed runs (p10)' if best <= 3 else 'not met'}."]
     L.append("")
     L += ["## Limitations and what is left",
@@ -233,6 +250,23 @@ GATED_BEFORE_ZOOM_OUT = {"lm_val": 0.9955, "lm_val_tight": 0.9911, "lm_val640": 
 GATED_BEFORE_CONFIDENT_FIT = {"lm_val": 0.9955, "lm_val_tight": 0.9955, "lm_val640": 1.0, "lm_val_small": 0.9911,
                               "lm_val_rot": 0.9955, "lm_val_dark": 0.9911, "lm_val_tight_dark": 0.9955, "lm_val_yaw": 1.0,
                               "expr": 0.9784, "utk": 0.994, "video": 1.0}
+
+
+def reacquired(row):
+    """The re-acquisition column: gated recall / FP per image / NME kept / deferred refinements run."""
+    r = row.get("ours_reacquire")
+    if not r:
+        return "–"
+    nm = "–" if r.get("nme_kept") is None else f"{r['nme_kept']:.4f}"
+    return f"{pct(r['recall_sdm_gated'])} / {r['fp_per_image_sdm_gated']:.3f} / {nm} / {r['refine_runs_deferred']} of {row['images']}"
+
+
+def kept_nme(o, h):
+    """'ours (ours, a miss = 10 %) / Haar (...)' of the fits the gate keeps, or – without hand labels."""
+    if "nme_kept_miss_as_10pct" not in o:
+        return "–"
+    f = lambda r: "–" if r.get("nme_kept") is None else f"{r['nme_kept']:.4f} ({r['nme_kept_miss_as_10pct']:.4f})"
+    return f"{f(o)} / {f(h)}"
 
 
 def measured_gated(m):

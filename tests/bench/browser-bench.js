@@ -173,22 +173,23 @@ window.runTiming = async ({ w, h, count, threads, fps, frames, model, warmup = 2
     tracker.process(images[i], w, h, i);
     detect.push(performance.now() - t0);
   }
-  // The CNN face detector alone (web/src/faceDetector.js), and a frame after a loss on the CNN path:
-  // track (nothing tracked) + detect + acquire from its boxes.
+  // The CNN face detector alone (web/src/faceDetector.js) as re-acquisition in a video runs it
+  // (deferRefine: the refinement only when the unrefined starts fail), and a frame after a loss on the CNN
+  // path: track (nothing tracked) + the pipeline's detectAndAcquire (detect, acquire, the refinement if needed).
   const cnnDetect = [], cnnAcquire = [];
-  const { acquireStarts } = await import('/web/src/faceDetector.js');
+  const { detectAndAcquire } = await import('/web/src/pipeline.js');
   if (aumotion.detector) {
-    for (let i = 0; i < 5; i++) await aumotion.detector.detect(images[i % n].data, w, h); // warm both sessions (not timed)
+    for (let i = 0; i < 5; i++) { // warm both sessions (not timed)
+      const d = await aumotion.detector.detect(images[i % n].data, w, h, { deferRefine: true });
+      if (d[0]) await aumotion.detector.refineDetection(images[i % n].data, w, h, d[0]);
+    }
     for (let i = 0; i < Math.min(detectFrames, n); i++) {
       const t0 = performance.now();
-      await aumotion.detector.detect(images[i].data, w, h);
+      await aumotion.detector.detect(images[i].data, w, h, { deferRefine: true });
       cnnDetect.push(performance.now() - t0);
       tracker.reset();
       const t1 = performance.now();
-      if (!tracker.track(images[i], w, h, i).face) {
-        const faces = await aumotion.detector.detect(images[i].data, w, h);
-        if (faces.length) tracker.acquire(null, w, h, acquireStarts(faces), i);
-      }
+      if (!tracker.track(images[i], w, h, i).face) await detectAndAcquire(aumotion.detector, tracker, images[i].data, w, h, { timeMs: i, deferRefine: true });
       cnnAcquire.push(performance.now() - t1);
     }
   }

@@ -136,7 +136,7 @@ export const SCALE_SWEEP = [0.8, 0.9, 1.12, 1.25];
  * @param {{ upright: number[], roll: number, box: number[], score: number, refined?: boolean, first?: { box: number[], roll: number } }[]} detections
  * @returns {{ upright: number[], roll: number }[]}
  */
-export function acquireStarts(detections, maxStarts = 6, minScore = ACQUIRE_MIN_SCORE) {
+export function acquireStarts(detections, maxStarts = 6, minScore = ACQUIRE_MIN_SCORE, { sweeps = true } = {}) {
   const out = [];
   const ds = detections.filter((d) => d.score >= minScore);
   for (let i = 0; i < ds.length; i++) {
@@ -149,12 +149,29 @@ export function acquireStarts(detections, maxStarts = 6, minScore = ACQUIRE_MIN_
     }
   }
   const starts = out.slice(0, maxStarts);
-  if (ds.length && ds[0].score >= ROLL_SWEEP_MIN_SCORE) {
-    for (const dr of ROLL_SWEEP) starts.push({ upright: uprightOf(ds[0].box, ds[0].roll + dr), roll: ds[0].roll + dr });
-    const [x, y, w, h] = ds[0].upright;
-    for (const k of SCALE_SWEEP) starts.push({ upright: [x + (w * (1 - k)) / 2, y + (h * (1 - k)) / 2, w * k, h * k], roll: ds[0].roll });
-  }
+  if (sweeps && ds.length) starts.push(...sweepStarts(ds[0]));
   return starts;
+}
+
+/** The best detection's roll sweep then scale sweep (acquireStarts()), when it scores ROLL_SWEEP_MIN_SCORE. */
+function sweepStarts(d) {
+  if (!(d.score >= ROLL_SWEEP_MIN_SCORE)) return [];
+  const starts = ROLL_SWEEP.map((dr) => ({ upright: uprightOf(d.box, d.roll + dr), roll: d.roll + dr }));
+  const [x, y, w, h] = d.upright;
+  for (const k of SCALE_SWEEP) starts.push({ upright: [x + (w * (1 - k)) / 2, y + (h * (1 - k)) / 2, w * k, h * k], roll: d.roll });
+  return starts;
+}
+
+/**
+ * The starts after a deferred refinement (detect(..., { deferRefine: true })), once the best detection's unrefined
+ * starts (acquireStarts([best], ..., { sweeps: false })) failed: those acquireStarts([refined, ...others])
+ * makes less those two, i.e. the refined upright box, the other detections', the sweeps around the
+ * refined one. So a deferred refinement tries the same starts as refining up front, only the unrefined
+ * ones first. Python twin: detector_runtime.refined_starts_owned().
+ */
+export function refinedStarts(refined, others = [], maxStarts = 6, minScore = ACQUIRE_MIN_SCORE) {
+  const rest = others.filter((d) => d.score >= minScore).slice(0, maxStarts - (refined.refined ? 3 : 2));
+  return [{ upright: refined.upright, roll: refined.roll }, ...rest.map((d) => ({ upright: d.upright, roll: d.roll })), ...sweepStarts(refined)];
 }
 
 export class FaceDetector {
@@ -212,13 +229,16 @@ export class FaceDetector {
    * @param {Uint8Array|Uint8ClampedArray} pixels RGBA (channels 4, default) or RGB (channels 3) bytes
    * @param {number} width
    * @param {number} height
-   * @param {{ channels?: number, threshold?: number, maxFaces?: number, nmsIou?: number, zoomOut?: number }} [options]
-   *   `zoomOut`: 1 (the frame) or ZOOM_OUT (the zoomed-out pass, for a face larger than the frame)
-   * @returns {Promise<{ box: number[], score: number, roll: number, upright: number[], refined: boolean }[]>} box = the
+   * @param {{ channels?: number, threshold?: number, maxFaces?: number, nmsIou?: number, zoomOut?: number, deferRefine?: boolean }} [options]
+   *   `zoomOut`: 1 (the frame) or ZOOM_OUT (the zoomed-out pass, for a face larger than the frame);
+   *   `deferRefine`: refine nothing now; a detection that needs it comes back `refinable`, for
+   *   refineDetection() when the fits from its unrefined starts fail (pipeline.js detectAndAcquire)
+   * @returns {Promise<{ box: number[], score: number, roll: number, upright: number[], refined: boolean, refinable: boolean }[]>} box = the
    *   68-landmark box [x, y, w, h] in frame pixels (axis-aligned); upright = the face's upright 68-landmark box, rolled
-   *   by `roll` (radians, the eye line) about its centre: what FaceTracker.acquire() starts the fit from
+   *   by `roll` (radians, the eye line) about its centre: what FaceTracker.acquire() starts the fit from;
+   *   refinable: not refined, but refineDetection() would (deferRefine)
    */
-  async detect(pixels, width, height, { channels = 4, threshold = this.threshold, maxFaces = 8, nmsIou = 0.45, zoomOut = 1 } = {}) {
+  async detect(pixels, width, height, { channels = 4, threshold = this.threshold, maxFaces = 8, nmsIou = 0.45, zoomOut = 1, deferRefine = false } = {}) {
     if (!this._session) throw new AumotionError('DISPOSED', 'the face detector was disposed');
     if (!(width > 0 && height > 0) || !Number.isInteger(width) || !Number.isInteger(height)) throw new AumotionError('BAD_ARGUMENT', `bad frame size ${width}x${height}`);
     if (channels !== 3 && channels !== 4) throw new AumotionError('BAD_ARGUMENT', `channels must be 3 or 4, got ${channels}`);
@@ -257,10 +277,23 @@ export class FaceDetector {
     for (let i = 0; i < keep.length; i++) {
       const d = keep[i], side = 0.5 * (d.box[2] + d.box[3]) * s;
       const refine = i < REFINE_TOP && this.refine && (side < REFINE_BELOW || Math.abs(d.roll) > REFINE_ROLL);
-      out2.push(refine ? await this._refine(pixels, width, height, channels, d) : { ...d, upright: uprightOf(d.box, d.roll), refined: false });
+      out2.push(refine && !deferRefine ? await this._refine(pixels, width, height, channels, d) : { ...d, upright: uprightOf(d.box, d.roll), refined: false, refinable: refine });
     }
     this.lastMs = { prepare: t1 - t0, infer: t2 - t1, decode: t3 - t2, refine: performance.now() - t3 };
     return out2;
+  }
+
+  /**
+   * A detection refined (a second pass on it re-sampled upright at a canonical scale), for one that
+   * detect(..., { deferRefine: true }) returned `refinable`: call it on the same frame.
+   */
+  async refineDetection(pixels, width, height, det, { channels = 4 } = {}) {
+    if (!this._session) throw new AumotionError('DISPOSED', 'the face detector was disposed');
+    if (!pixels || !(width > 0 && height > 0) || pixels.length < width * height * channels) throw new AumotionError('BAD_ARGUMENT', 'refineDetection needs the frame its detection came from');
+    const t0 = performance.now();
+    const refined = await this._refine(pixels, width, height, channels, det);
+    this.lastMs.refine = performance.now() - t0;
+    return refined;
   }
 
   // Second pass on the detection re-sampled upright at a canonical scale (the Python twin's refine()).
@@ -308,7 +341,7 @@ export class FaceDetector {
       }
       t.dispose?.();
     }
-    if (!best) return { ...det, upright: up, refined: false };
+    if (!best) return { ...det, upright: up, refined: false, refinable: false };
     // crop continuous coordinates -> frame
     const ix = best.qx - 0.5, iy = best.qy - 0.5;
     let px = a * ix - b * iy + tx + 0.5, py = b * ix + a * iy + ty + 0.5;
@@ -318,7 +351,7 @@ export class FaceDetector {
     px += cr * CAL[0] * wu - sr * CAL[1] * hu;
     py += sr * CAL[0] * wu + cr * CAL[1] * hu;
     const W = wu * Math.abs(cr) + hu * Math.abs(sr), H = wu * Math.abs(sr) + hu * Math.abs(cr);
-    return { box: [px - W / 2, py - H / 2, W, H], score: det.score, roll, upright: [px - wu / 2, py - hu / 2, wu, hu], refined: true, first: { box: det.box, roll: det.roll } };
+    return { box: [px - W / 2, py - H / 2, W, H], score: det.score, roll, upright: [px - wu / 2, py - hu / 2, wu, hu], refined: true, refinable: false, first: { box: det.box, roll: det.roll } };
   }
 
   /** The refinement session, created on first use (one creation however many callers wait for it). */

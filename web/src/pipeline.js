@@ -7,7 +7,7 @@
 //   // an AumotionFrame (aumotionFrame.js), the same object every call: copyFrame() what you keep
 import { createFaceTracker } from './faceTracker.js';
 import { createAuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
-import { createFaceDetector, acquireStarts, ZOOM_OUT, CONFIDENT_FIT } from './faceDetector.js';
+import { createFaceDetector, acquireStarts, refinedStarts, ACQUIRE_MIN_SCORE, ZOOM_OUT, CONFIDENT_FIT } from './faceDetector.js';
 import { AuSmoother } from './auFilter.js';
 
 /**
@@ -54,7 +54,7 @@ export class Aumotion {
       frame = this.tracker.track(pixels, width, height, timeMs);
       if (!frame.face) {
         const td = performance.now();
-        frame = await this._detectAndAcquire(frame, data, width, height, timeMs);
+        frame = await this._findFace(frame, data, width, height, timeMs);
         detectMs = performance.now() - td;
       }
     } else {
@@ -78,10 +78,10 @@ export class Aumotion {
   // The detector's two passes (faceDetector.js ZOOM_OUT): the plain one, and the zoomed-out one for a
   // face larger than the frame. Later frames without a face alternate between them, so each costs one
   // detection and a face that fills the frame is found within two frames.
-  async _detectAndAcquire(frame, data, width, height, timeMs) {
+  async _findFace(frame, data, width, height, timeMs) {
     if (this._fresh) return this._firstAcquire(frame, data, width, height, timeMs);
     const zoomOut = this._zoomOut;
-    frame = (await this._acquirePass(data, width, height, zoomOut, timeMs)).frame ?? frame;
+    frame = (await this._acquirePass(data, width, height, zoomOut, timeMs, true)).frame ?? frame;
     this._zoomOut = frame.face || zoomOut !== 1 ? 1 : ZOOM_OUT;
     return frame;
   }
@@ -104,13 +104,10 @@ export class Aumotion {
     return this.tracker.acquire(null, width, height, plain.starts, timeMs);
   }
 
-  // One detector pass and an acquire from its starts: { frame: the acquired frame, or null when the
-  // pass detected nothing (the tracker is left as it was), starts }.
-  async _acquirePass(data, width, height, zoomOut, timeMs) {
-    const faces = await this.detector.detect(data, width, height, { zoomOut });
-    if (!faces.length) return { frame: null, starts: [] };
-    const starts = acquireStarts(faces);
-    return { frame: this.tracker.acquire(null, width, height, starts, timeMs), starts };
+  // deferRefine on re-acquisition only: a photo is one frame and gets the best first fit; in a video the
+  // tracked frames that follow correct it (see detectAndAcquire)
+  _acquirePass(data, width, height, zoomOut, timeMs, deferRefine = false) {
+    return detectAndAcquire(this.detector, this.tracker, data, width, height, { zoomOut, timeMs, deferRefine });
   }
 
   /** A new sequence (another video): forgets the tracked face and restarts frame indices. */
@@ -134,6 +131,38 @@ export class Aumotion {
     await this.regressor?.dispose();
     await this.detector?.dispose();
   }
+}
+
+/**
+ * One detector pass and an acquire from its starts, on the frame the tracker just saw (track() found no
+ * face): what the pipeline does on a frame without a tracked face (and the bench times). `deferRefine`
+ * (re-acquisition in a video): the best detection is refined only when the fits from its unrefined
+ * starts fail, so most such frames cost one network run (a webcam-sized face: 2.3 instead of 3.3 ms in
+ * Chromium, models/MODEL_CARD_detector.md); the starts are those of refining up front, the best
+ * detection's unrefined ones moved first: the same SDM-gated recall and false positives on every set of
+ * evaluate_detector.py. It costs the first fit a little accuracy on small faces (mean NME on landmarks/val
+ * at 10 % of a 640x480 frame's height 3.69 -> 4.06 %, at 15 % 3.54 -> 3.67 %, at 30 % 3.50 -> 3.52 %),
+ * which the tracked frames after it correct; the first frame after reset() (a photo) refines up front.
+ * @param {import('./faceDetector.js').FaceDetector} detector
+ * @param {import('./faceTracker.js').FaceTracker} tracker
+ * @param {Uint8Array|Uint8ClampedArray} data RGBA bytes
+ * @returns {Promise<{ frame: import('./aumotionFrame.js').AumotionFrame|null, starts: object[] }>} frame: the
+ *   acquired frame, or null when the pass detected nothing (the tracker is left as it was); starts: those of
+ *   the last acquire (the same starts on the same frame give the same fit)
+ */
+export async function detectAndAcquire(detector, tracker, data, width, height, { zoomOut = 1, timeMs = 0, deferRefine = false } = {}) {
+  const faces = await detector.detect(data, width, height, { zoomOut, deferRefine });
+  if (!faces.length) return { frame: null, starts: [] };
+  const [best, ...others] = faces;
+  if (!(best.refinable && best.score >= ACQUIRE_MIN_SCORE)) {
+    const starts = acquireStarts(faces);
+    return { frame: tracker.acquire(null, width, height, starts, timeMs), starts };
+  }
+  let starts = acquireStarts([best], undefined, undefined, { sweeps: false }); // its unrefined starts first
+  const frame = tracker.acquire(null, width, height, starts, timeMs);
+  if (frame.face) return { frame, starts };
+  starts = refinedStarts(await detector.refineDetection(data, width, height, best), others);
+  return { frame: tracker.acquire(null, width, height, starts, timeMs), starts };
 }
 
 /**
