@@ -118,6 +118,7 @@ test('deferRefine: a detection that needs refining comes back unrefined and refi
   }
   assert.ok(deferred >= 1, 'a test-vector face whose refinement is deferred');
   await assert.rejects(detector.refineDetection(new Uint8Array(4), 2, 2, {}), (e) => e.code === 'BAD_ARGUMENT');
+  await assert.rejects(detector.refineDetection(new Uint8Array(16), 2, 2, {}), (e) => e.code === 'BAD_ARGUMENT' && /detection/.test(e.message));
 });
 
 test('finds every tight-cropped face (forehead cut), with an accurate landmark box', async () => {

@@ -246,8 +246,9 @@ def refined_starts_owned(refined, others=(), max_starts=6, min_score=ACQUIRE_MIN
     acquire_starts_owned([refined] + others) makes less those two (the refined upright box, the other
     detections', the sweeps around the refined one; web/src/faceDetector.js refinedStarts)."""
     rest = [d for d in others if d["score"] >= min_score][:max_starts - (3 if refined.get("refined") else 2)]
-    return ([((refined["upright"], refined["roll"]), 0)] + [((d["upright"], d["roll"]), i + 1) for i, d in enumerate(rest)]
-            + sweep_starts_owned(refined))
+    # a refinement that found nothing returns the unrefined detection, whose upright box already failed
+    head = [((refined["upright"], refined["roll"]), 0)] if refined.get("refined") else []
+    return head + [((d["upright"], d["roll"]), i + 1) for i, d in enumerate(rest)] + sweep_starts_owned(refined)
 
 
 class OnnxDetector:

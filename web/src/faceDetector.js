@@ -171,7 +171,9 @@ function sweepStarts(d) {
  */
 export function refinedStarts(refined, others = [], maxStarts = 6, minScore = ACQUIRE_MIN_SCORE) {
   const rest = others.filter((d) => d.score >= minScore).slice(0, maxStarts - (refined.refined ? 3 : 2));
-  return [{ upright: refined.upright, roll: refined.roll }, ...rest.map((d) => ({ upright: d.upright, roll: d.roll })), ...sweepStarts(refined)];
+  // a refinement that found nothing returns the unrefined detection, whose upright box already failed
+  const head = refined.refined ? [{ upright: refined.upright, roll: refined.roll }] : [];
+  return [...head, ...rest.map((d) => ({ upright: d.upright, roll: d.roll })), ...sweepStarts(refined)];
 }
 
 export class FaceDetector {
@@ -290,6 +292,7 @@ export class FaceDetector {
   async refineDetection(pixels, width, height, det, { channels = 4 } = {}) {
     if (!this._session) throw new AumotionError('DISPOSED', 'the face detector was disposed');
     if (!pixels || !(width > 0 && height > 0) || pixels.length < width * height * channels) throw new AumotionError('BAD_ARGUMENT', 'refineDetection needs the frame its detection came from');
+    if (!(det?.box?.length >= 4 && Number.isFinite(det.roll))) throw new AumotionError('BAD_ARGUMENT', 'refineDetection needs a detection from detect() ({ box, roll, score })');
     const t0 = performance.now();
     const refined = await this._refine(pixels, width, height, channels, det);
     this.lastMs.refine = performance.now() - t0;

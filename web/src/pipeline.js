@@ -137,8 +137,8 @@ export class Aumotion {
  * One detector pass and an acquire from its starts, on the frame the tracker just saw (track() found no
  * face): what the pipeline does on a frame without a tracked face (and the bench times). `deferRefine`
  * (re-acquisition in a video): the best detection is refined only when the fits from its unrefined
- * starts fail, so most such frames cost one network run (a webcam-sized face: 2.3 instead of 3.3 ms in
- * Chromium, models/MODEL_CARD_detector.md); the starts are those of refining up front, the best
+ * starts fail, so most such frames cost one network run (a webcam-sized face: about 1 ms less, 2.3-2.9
+ * instead of 3.3-4.2 ms in Chromium, models/MODEL_CARD_detector.md); the starts are those of refining up front, the best
  * detection's unrefined ones moved first: the same SDM-gated recall and false positives on every set of
  * evaluate_detector.py. It costs the first fit a little accuracy on small faces (mean NME on landmarks/val
  * at 10 % of a 640x480 frame's height 3.69 -> 4.06 %, at 15 % 3.54 -> 3.67 %, at 30 % 3.50 -> 3.52 %),
