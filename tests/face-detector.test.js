@@ -11,7 +11,7 @@ import { spawnSync } from 'node:child_process';
 import { join } from 'node:path';
 import jpeg from 'jpeg-js';
 import { PNG } from 'pngjs';
-import { createFaceDetector, detectorInputSize, acquireStarts, refinedStarts, ZOOM_OUT, CONFIDENT_FIT } from '../web/src/faceDetector.js';
+import { createFaceDetector, detectorInputSize, acquireStarts, refinedStarts, mirroredStart, mirrorFrame, ZOOM_OUT, CONFIDENT_FIT } from '../web/src/faceDetector.js';
 import { createAumotion, Aumotion, detectAndAcquire } from '../web/src/pipeline.js';
 import { createFaceTracker } from '../web/src/faceTracker.js';
 import { ROOT, warpFrame, HAVE_FFMPEG, SKIP_FFMPEG } from './helpers/fixtures.js';
@@ -94,6 +94,39 @@ test('makes the SDM starts the Python twin makes from the same detections (acqui
     }
   }
 });
+
+test('mirroredStart maps a fit on the mirrored frame back as the Python twin does, and agrees with a fit on the frame itself', async () => {
+  for (const c of VECTORS.mirrored) {
+    const got = mirroredStart(c.landmarks, c.width);
+    assert.ok(Math.abs(got.roll - c.python.roll) < 1e-5, `roll ${got.roll} vs ${c.python.roll}`);
+    got.upright.forEach((v, q) => assert.ok(Math.abs(v - c.python.upright[q]) < 1e-3, `upright[${q}] ${v} vs ${c.python.upright[q]}`));
+  }
+  // A photo and its mirror image: the start mapped back from the mirrored fit lies on the fit of the photo itself.
+  const f = FACES[0], img = crop(photo(f.rel), f.box[0] - 0.4 * f.box[2], f.box[1] - 0.4 * f.box[3], 1.8 * f.box[2], 1.8 * f.box[3]);
+  const fitOn = async (data) => {
+    tracker.reset();
+    const d = await detector.detect(data, img.width, img.height);
+    const r = tracker.acquire(data, img.width, img.height, acquireStarts(d));
+    assert.ok(r.face, 'a face');
+    return Float32Array.from(r.landmarks);
+  };
+  const own = await fitOn(img.data), mirrored = mirrorFrame(img.data, img.width, img.height);
+  assert.equal(mirrored[0], img.data[4 * (img.width - 1)]);
+  assert.equal(mirrorFrame(img.data, img.width, img.height, new Uint8Array(8)).length, img.width * img.height * 4, 'a buffer of another size is not reused');
+  assert.equal(mirrorFrame(img.data, img.width, img.height, mirrored), mirrored, 'one of the frame\'s size is');
+  const back = mirroredStart(await fitOn(mirrored), img.width), here = mirroredStart(mirroredLandmarks(own, img.width), img.width);
+  const iod = Math.hypot(own[90] - own[72], own[91] - own[73]);
+  assert.ok(Math.abs(back.roll - here.roll) < 0.1, `roll ${back.roll} vs ${here.roll}`);
+  back.upright.forEach((v, q) => assert.ok(Math.abs(v - here.upright[q]) < 0.15 * iod, `upright[${q}] ${v.toFixed(1)} vs ${here.upright[q].toFixed(1)}`));
+});
+
+// The photo's own fit as if fitted on its mirror image (x -> w - 1 - x; only the eye corners 36/45 are read as such).
+function mirroredLandmarks(l, width) {
+  const m = Float32Array.from(l);
+  for (let k = 0; k < 68; k++) m[2 * k] = width - 1 - l[2 * k];
+  [m[72], m[73], m[90], m[91]] = [m[90], m[91], m[72], m[73]];
+  return m;
+}
 
 test('deferRefine: a detection that needs refining comes back unrefined and refinable, and refineDetection() refines it as detect() does', async () => {
   let deferred = 0;
@@ -309,7 +342,8 @@ test('a face larger than the frame (cropped inside its landmark box) is acquired
     aumotion.reset();
     calls.length = 0;
     for (let i = 0; i < 4; i++) assert.equal((await aumotion.process(empty, 320, 240, i * 33)).face, false);
-    assert.deepEqual(calls, ['1', `${ZOOM_OUT}`, '1 deferred', `${ZOOM_OUT} deferred`, '1 deferred']);
+    // (the first frame's two passes run again on the frame flipped left-right: pipeline.js _mirroredAcquire)
+    assert.deepEqual(calls, ['1', `${ZOOM_OUT}`, '1', `${ZOOM_OUT}`, '1 deferred', `${ZOOM_OUT} deferred`, '1 deferred']);
   } finally {
     await aumotion.dispose();
   }
@@ -325,7 +359,7 @@ test('the first frame after reset() keeps the more confident of the two passes\'
     const tracker = {
       track: () => Object.assign(frame, { face: false, confidence: 0, pass: 0 }),
       acquire: (px, w, h, starts) => {
-        const pass = starts[0].upright[0], c = fit[pass];
+        const pass = starts[0]?.upright[0] ?? 'nothing', c = fit[pass];
         calls.push(`acquire ${pass}`);
         return Object.assign(frame, { face: c != null, confidence: c ?? 0, pass: c != null ? pass : 0 });
       },
@@ -342,7 +376,9 @@ test('the first frame after reset() keeps the more confident of the two passes\'
   assert.deepEqual(await run(unsure, undefined), { pass: 1, confidence: unsure, calls: ['detect 1', 'acquire 1', `detect ${ZOOM_OUT}`] });
   // nothing from the plain pass
   assert.deepEqual(await run(null, 0.95), { pass: ZOOM_OUT, confidence: 0.95, calls: ['detect 1', 'acquire 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`] });
-  assert.deepEqual(await run(undefined, null), { pass: 0, confidence: 0, calls: ['detect 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`] });
+  // nothing from either pass: both again on the mirrored frame, then the frame itself back in the tracker
+  assert.deepEqual(await run(undefined, null), { pass: 0, confidence: 0,
+    calls: ['detect 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`, 'detect 1', `detect ${ZOOM_OUT}`, `acquire ${ZOOM_OUT}`, 'acquire nothing'] });
 });
 
 test('detectAndAcquire with deferRefine (re-acquisition) refines the best detection only when the fits from its unrefined starts fail', async () => {

@@ -91,13 +91,13 @@ test('300-W validation faces through the pipeline\'s path (face detector, then a
     t.diagnostic(`${view}: found ${found.length}/${e.length}, mean NME ${(100 * summary[view].nme).toFixed(2)}% ` +
       `(a miss counted as 10 %: ${(100 * e.reduce((s, v) => s + (Number.isFinite(v) ? v : 0.1), 0) / e.length).toFixed(2)}%)`);
   }
-  // Measured: photo 223/224 at 3.46 %, tight 224 at 3.58 %, dark 222 at 4.51 %, rolled 216 at 3.53 % (the same with
-  // the second look at fits under CONFIDENT_FIT, pipeline.js _firstAcquire); before the
+  // Measured: photo 223/224 at 3.46 %, tight 224 at 3.58 %, dark 222 at 4.51 %, rolled 223 at 3.58 %; before the
+  // last try on the mirrored frame (pipeline.js _mirroredAcquire) rolled 216 at 3.53 %, the rest the same; before the
   // zoomed-out detector pass (faceDetector.js ZOOM_OUT, tried when the plain one acquires nothing): 223, 222,
   // 217, 213 (acquire threshold 0.92; at 0.99: 222, 222, 217, 212); before the SDM's stages were trained on
   // the CNN detector's starts: 222 at 3.55 %, 221 at 3.53 %, 214 at 4.59 %, 207 at 3.61 %.
   assert.ok(summary.photo.found >= 0.98 && summary.photo.nme <= 0.037, `photos: ${JSON.stringify(summary.photo)}`);
   assert.ok(summary.tight.found >= 0.995 && summary.tight.nme <= 0.038, `tight crops: ${JSON.stringify(summary.tight)}`);
   assert.ok(summary.dark.found >= 0.98 && summary.dark.nme <= 0.047, `dark copies: ${JSON.stringify(summary.dark)}`);
-  assert.ok(summary.rolled.found >= 0.955 && summary.rolled.nme <= 0.037, `rolled copies: ${JSON.stringify(summary.rolled)}`);
+  assert.ok(summary.rolled.found >= 0.99 && summary.rolled.nme <= 0.037, `rolled copies: ${JSON.stringify(summary.rolled)}`);
 });

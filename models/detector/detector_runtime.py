@@ -290,6 +290,23 @@ ZOOM_OUT = 2
 CONFIDENT_FIT = 0.97
 
 
+def mirrored_start(shape, width):
+    """An acquire start (upright 68-point box, roll) on a frame from a fit `shape` (68 x 2) on its mirror
+    image: x -> width - 1 - x, the outer eye corners 36 and 45 swapped (web/src/faceDetector.js mirroredStart)."""
+    pts = np.array(shape, np.float64)
+    pts[:, 0] = width - 1 - pts[:, 0]
+    v = pts[36] - pts[45]                     # the frame's 45 minus its 36: they swap in the mirror
+    roll = math.atan2(v[1], v[0])
+    c, s = math.cos(roll), math.sin(roll)
+    ctr = pts.mean(0)
+    d = pts - ctr
+    u, w = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+    mu, mv = (u.min() + u.max()) / 2, (w.min() + w.max()) / 2
+    bx, by = ctr[0] + c * mu - s * mv, ctr[1] + s * mu + c * mv
+    sw, sh = u.max() - u.min(), w.max() - w.min()
+    return [float(bx - sw / 2), float(by - sh / 2), float(sw), float(sh)], float(roll)
+
+
 def zoomed_out(rgb, zoom):
     """The frame centred on a black canvas `zoom` (a whole number) times its size, and its offset (x, y) there."""
     h, w = rgb.shape[:2]

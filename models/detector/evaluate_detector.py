@@ -40,7 +40,7 @@ sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE.parent / "tools"))
 from common import ROOT, SHARED, load_labels, read_rgb, rolled_copy, tight_crop  # noqa: E402
 from detector_runtime import (ACQUIRE_MIN_SCORE, CONFIDENT_FIT, ZOOM_OUT, OnnxDetector, acquire_starts_owned,  # noqa: E402
-                              refined_starts_owned)
+                              mirrored_start, refined_starts_owned)
 from mp68 import mp_to_68, pick_face  # noqa: E402
 
 MODEL = ROOT / "models" / "face_detector.onnx"
@@ -228,6 +228,21 @@ def gate_detections(gate, det, rgb, gray, dets, counts):
     return gated + gate_starts(gate, gray, W, H, rest, prior=0)
 
 
+def mirrored_second_chance(gate, det, rgb, gray, counts):
+    """pipeline.js _mirroredAcquire, for a photo on which neither pass acquired anything: the plain pass,
+    then the zoomed-out one, on the frame flipped left-right; the first fit there starts one more fit on
+    the frame itself (mirrored_start). -> gate_starts()'s list (at most that one fit)."""
+    H, W = rgb.shape[:2]
+    m = np.ascontiguousarray(rgb[:, ::-1])
+    mg = gate.native.rgb_to_gray(m)
+    for zoom in (1, ZOOM_OUT):
+        found = gate_detections(gate, det, m, mg, det(m, zoom_out=zoom), counts)
+        if found:
+            start = mirrored_start(found[0][1], W)
+            return gate_starts(gate, gray, W, H, [(start, 0)], prior=0)
+    return []
+
+
 def tally_gated(a, gated, gts, pts):
     """Adds an image's gated fits to a set's counts: hits, false positives and, with hand labels `pts`,
     the NME of the fit kept for each face (what the pipeline gives; None: the face is missed)."""
@@ -292,7 +307,7 @@ def main():
     for name in names:
         items = sets[name][:args.limit] if args.limit else sets[name]
         acc = {k: dict(hit=0, fp=0, fp_gated=0, hit_gated=0, ious=[], nme=[], zoom_pass=0, zoom_pass_found=0, refine_runs=0,
-                       refined_upfront=0, nme_kept=[]) for k in ("ours", "mediapipe", "haar")}
+                       refined_upfront=0, nme_kept=[], mirror_pass=0, mirror_pass_found=0) for k in ("ours", "mediapipe", "haar")}
         acc["reacquire"] = dict(hit_gated=0, fp_gated=0, refine_runs=0, nme_kept=[])
         n_faces = sum(len(d["gts"]) for d in items)
         t_set = time.time()
@@ -336,6 +351,10 @@ def main():
                         if zoomed and max(c for _, _, c in zoomed) > sure:
                             gated = zoomed
                             a["zoom_pass_found"] += 1
+                        if not gated:
+                            gated = mirrored_second_chance(gate, det, rgb, gray, a)
+                            a["mirror_pass"] += 1
+                            a["mirror_pass_found"] += bool(gated)
                 else:
                     gated = gate_starts(gate, gray, W, H, [((b, 0.0), i) for i, (b, _, _) in enumerate(dl)], prior=1)
                 tally_gated(a, gated, gts, d["pts"] if name.startswith("lm_val") else None)
@@ -371,6 +390,7 @@ def main():
             if meth == "ours":
                 r["zoom_pass_images"], r["zoom_pass_acquired"] = a["zoom_pass"], a["zoom_pass_found"]
                 r["refined_images"] = a["refined_upfront"]
+                r["mirror_pass_images"], r["mirror_pass_acquired"] = a["mirror_pass"], a["mirror_pass_found"]
             if a["nme"]:
                 r["nme_fit_from_box"] = float(np.mean(a["nme"])) if meth != "mediapipe" else None
                 r["nme_median"] = float(np.median(a["nme"]))

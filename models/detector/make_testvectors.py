@@ -15,7 +15,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from common import ROOT, read_rgb  # noqa: E402
-from detector_runtime import OnnxDetector, acquire_starts, acquire_starts_owned, refined_starts_owned, with_upright  # noqa: E402
+from detector_runtime import OnnxDetector, acquire_starts, acquire_starts_owned, mirrored_start, refined_starts_owned, with_upright  # noqa: E402
 
 
 def lcg_frame(seed, w, h):
@@ -60,7 +60,23 @@ def main():
         print(rel, cases[-1]["python"][:1])
     (ROOT / "models" / "face_detector.testvectors.json").write_text(json.dumps(
         {"description": "Python twin detections (models/detector/make_testvectors.py)", "cases": cases,
-         "starts": starts_cases()}, indent=1))
+         "starts": starts_cases(), "mirrored": mirrored_cases()}, indent=1))
+
+
+def mirrored_cases():
+    """68-point shapes (an ellipse of points, rolled, with the eye corners where iBUG puts them) and the
+    start mirrored_start() makes of them on a frame `width` wide: the JS mirroredStart() must agree."""
+    out = []
+    for k, (roll, width) in enumerate([(0.0, 640), (0.4, 320), (-0.7, 1280)]):
+        t = np.linspace(0, 2 * np.pi, 68, endpoint=False)
+        pts = np.stack([60 * np.cos(t), 75 * np.sin(t)], 1)
+        pts[36], pts[45] = (-40, -20), (40, -20)          # outer eye corners: the face's upright frame
+        c, s = np.cos(roll), np.sin(roll)
+        pts = pts @ np.array([[c, s], [-s, c]]) + (200 + 30 * k, 150 + 10 * k)
+        up, r = mirrored_start(pts, width)
+        out.append({"width": width, "landmarks": [round(float(v), 4) for v in pts.reshape(-1)],
+                    "python": {"upright": [round(v, 5) for v in up], "roll": round(r, 6)}})
+    return out
 
 
 def starts_cases():

@@ -82,6 +82,12 @@ def main():
           "a face alternate between the two passes, so each frame costs one detection and such a face is found within "
           "two frames. The evaluation below runs it the photo way: `zoom_pass_images` in the metrics counts the images "
           "where it ran, `zoom_pass_acquired` those where its fit was kept.", "",
+          "**Mirrored frame, last** (`pipeline.js` `_mirroredAcquire`, `evaluate_detector.mirrored_second_chance`): on a "
+          "photo where neither pass acquires a face, both run again on the frame flipped left-right, and a fit there "
+          "starts one more fit on the frame itself (`mirroredStart()`: its upright box and eye-line roll mapped back). "
+          "The SDM and its confidence head do not treat a face and its mirror image alike "
+          "(`python3 models/detector/mirror_misses.py`), so some faces fit in one orientation only. "
+          "`mirror_pass_images` / `mirror_pass_acquired` in the metrics count where it ran and where it acquired a face.", "",
           f"Acquisition (`acquireStarts()`, `FaceTracker.acquire()`): detections scoring at least {R.ACQUIRE_MIN_SCORE} "
           "(lower ones let a wristwatch through the SDM gate on a face-free photo), best first; the best one is tried "
           "three ways (refined start, unrefined start, its axis-aligned box upright: on landmarks/val this rescues "
@@ -252,6 +258,12 @@ GATED_BEFORE_CONFIDENT_FIT = {"lm_val": 0.9955, "lm_val_tight": 0.9955, "lm_val6
                               "expr": 0.9784, "utk": 0.994, "video": 1.0}
 
 
+# ... and with it, before the last try on the mirrored frame (commit f3b3cf2).
+GATED_BEFORE_MIRROR = {"lm_val": 0.9955, "lm_val_tight": 1.0, "lm_val640": 1.0, "lm_val_small": 0.9911,
+                       "lm_val_rot": 0.9955, "lm_val_dark": 0.9911, "lm_val_tight_dark": 0.9955, "lm_val_yaw": 1.0,
+                       "expr": 0.9784, "utk": 0.994, "video": 1.0}
+
+
 def reacquired(row):
     """The re-acquisition column: gated recall / FP per image / NME kept / deferred refinements run."""
     r = row.get("ours_reacquire")
@@ -294,10 +306,12 @@ def gated_shortfall(m):
             + f"; with the zoomed-out pass (tried where the plain one acquires nothing), it "
             + before_after(GATED_BEFORE_ZOOM_OUT, GATED_BEFORE_CONFIDENT_FIT)
             + f"; with that pass also tried where the plain one's fit scores under {R.CONFIDENT_FIT}, the more confident "
-            "fit kept, it " + before_after(GATED_BEFORE_CONFIDENT_FIT, measured_gated(m))
+            "fit kept, it " + before_after(GATED_BEFORE_CONFIDENT_FIT, GATED_BEFORE_MIRROR)
+            + "; with the last try on the mirrored frame, it " + before_after(GATED_BEFORE_MIRROR, measured_gated(m))
             + ". What is left (face by face, `evaluate_detector.SdmGate`): on faces/expressions and faces/utkface most "
-            "misses are fits 5–15 % off the teacher's points scored under the threshold; on the rolled copies, starts "
-            "whose roll is 30–60° off. "
+            "misses are fits 5–15 % off the teacher's points scored under the threshold; the mirrored frame acquires 7 of "
+            "the 30 expression photos and the one landmarks/val face that nothing acquires, but a fit on the frame itself "
+            "from those fails the gate again (`mirror_misses.py`): the SDM's stages or head, not the starts, lose them. "
             "Next: a landmark-refinement CNN, or SDM training data beyond 300-W (small, tight, expressive faces): the SDM "
             "trained on 2,000 teacher-labelled photos too (`train_sdm.py --teacher-faces expr,utk`) raised expr to 98.5 % and "
             "utk to 99.7 % at the same threshold but lost rolled and dark faces (models/MODEL_CARD_sdm68.md), so it is not shipped.")

@@ -102,6 +102,40 @@ function isStartBox([x, y, w, h], width, height, zoomOut) {
   return zoomOut === 1 || (cx >= 0 && cx < width && cy >= 0 && cy < height);
 }
 
+/**
+ * An acquire start on a frame from a fit on its mirror image (flipped left-right): the fit's upright
+ * 68-point box and eye-line roll, mapped back (x -> width - 1 - x; the subject's outer eye corners,
+ * points 36 and 45, swap). The pipeline's last try on a photo (pipeline.js _firstAcquire): the SDM fits
+ * some faces only in one orientation. Python twin: detector_runtime.mirrored_start().
+ * @param {ArrayLike<number>} landmarks 68 (x, y) interleaved, in the mirrored frame
+ * @returns {{ upright: number[], roll: number }}
+ */
+export function mirroredStart(landmarks, width) {
+  const n = landmarks.length >> 1, X = (k) => width - 1 - landmarks[2 * k], Y = (k) => landmarks[2 * k + 1];
+  const roll = Math.atan2(Y(36) - Y(45), X(36) - X(45)), c = Math.cos(roll), s = Math.sin(roll);
+  let cx = 0, cy = 0;
+  for (let k = 0; k < n; k++) { cx += X(k); cy += Y(k); }
+  cx /= n; cy /= n;
+  let u0 = Infinity, u1 = -Infinity, v0 = Infinity, v1 = -Infinity; // the points turned upright about their mean
+  for (let k = 0; k < n; k++) {
+    const dx = X(k) - cx, dy = Y(k) - cy, u = c * dx + s * dy, v = -s * dx + c * dy;
+    u0 = Math.min(u0, u); u1 = Math.max(u1, u); v0 = Math.min(v0, v); v1 = Math.max(v1, v);
+  }
+  const mu = (u0 + u1) / 2, mv = (v0 + v1) / 2, bx = cx + c * mu - s * mv, by = cy + s * mu + c * mv;
+  return { upright: [bx - (u1 - u0) / 2, by - (v1 - v0) / 2, u1 - u0, v1 - v0], roll };
+}
+
+/** The frame flipped left-right into `out` (RGBA; reused when it has the frame's size, else a new buffer). */
+export function mirrorFrame(pixels, width, height, out) {
+  const dst = out?.length === width * height * 4 ? out : new Uint8Array(width * height * 4);
+  for (let y = 0, row = 0; y < height; y++, row += 4 * width) {
+    for (let x = 0, o = row, i = row + 4 * (width - 1); x < width; x++, o += 4, i -= 4) {
+      dst[o] = pixels[i]; dst[o + 1] = pixels[i + 1]; dst[o + 2] = pixels[i + 2]; dst[o + 3] = pixels[i + 3];
+    }
+  }
+  return dst;
+}
+
 function iou(a, b) {
   const iw = Math.max(0, Math.min(a[0] + a[2], b[0] + b[2]) - Math.max(a[0], b[0]));
   const ih = Math.max(0, Math.min(a[1] + a[3], b[1] + b[3]) - Math.max(a[1], b[1]));

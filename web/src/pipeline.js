@@ -7,7 +7,7 @@
 //   // an AumotionFrame (aumotionFrame.js), the same object every call: copyFrame() what you keep
 import { createFaceTracker } from './faceTracker.js';
 import { createAuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
-import { createFaceDetector, acquireStarts, refinedStarts, ACQUIRE_MIN_SCORE, ZOOM_OUT, CONFIDENT_FIT } from './faceDetector.js';
+import { createFaceDetector, acquireStarts, refinedStarts, mirroredStart, mirrorFrame, ACQUIRE_MIN_SCORE, ZOOM_OUT, CONFIDENT_FIT } from './faceDetector.js';
 import { AuSmoother } from './auFilter.js';
 
 /**
@@ -96,12 +96,28 @@ export class Aumotion {
     if (frame.face && frame.confidence >= CONFIDENT_FIT) return frame;
     const plainConfidence = frame.face ? frame.confidence : -Infinity;
     const zoomed = await this._acquirePass(data, width, height, ZOOM_OUT, timeMs);
-    if (!zoomed.frame) return frame; // nothing detected: the tracker still holds the plain pass's fit
+    if (!zoomed.frame) return plainConfidence === -Infinity ? this._mirroredAcquire(frame, data, width, height, timeMs) : frame;
     // (the tracker's frame is one object: it now holds the zoomed-out pass's fit, if any)
     if (zoomed.frame.face && zoomed.frame.confidence > plainConfidence) return zoomed.frame;
-    if (plainConfidence === -Infinity) return zoomed.frame; // neither pass acquired
+    if (plainConfidence === -Infinity) return this._mirroredAcquire(zoomed.frame, data, width, height, timeMs); // neither pass acquired
     // the plain pass's fit was the better one: fit it again (the same starts on the same frame give the same fit)
     return this.tracker.acquire(null, width, height, plain.starts, timeMs);
+  }
+
+  // A photo on which neither pass acquires a face, last: the SDM fits some faces only in one orientation,
+  // so the same two passes run on the frame flipped left-right, and a fit there starts one more fit on
+  // the frame itself (faceDetector.js mirroredStart). On landmarks/val's rolled and small-face copies this
+  // acquires one face each that nothing else does, and no face-free frame (evaluate_detector.py).
+  async _mirroredAcquire(frame, data, width, height, timeMs) {
+    if (!(data?.length >= width * height * 4)) return frame;
+    const mirrored = this._mirrorBuffer = mirrorFrame(data, width, height, this._mirrorBuffer);
+    let found = null;
+    for (const zoomOut of [1, ZOOM_OUT]) {
+      const pass = await detectAndAcquire(this.detector, this.tracker, mirrored, width, height, { zoomOut, timeMs, pixels: mirrored });
+      if (pass.frame?.face) { found = mirroredStart(pass.frame.landmarks, width); break; }
+    }
+    // (either way the tracker must hold the frame itself again, not its mirror image)
+    return this.tracker.acquire(data, width, height, found ? [found] : [], timeMs);
   }
 
   // deferRefine on re-acquisition only: a photo is one frame and gets the best first fit; in a video the
@@ -146,20 +162,22 @@ export class Aumotion {
  * @param {import('./faceDetector.js').FaceDetector} detector
  * @param {import('./faceTracker.js').FaceTracker} tracker
  * @param {Uint8Array|Uint8ClampedArray} data RGBA bytes
+ * @param {{ zoomOut?: number, timeMs?: number, deferRefine?: boolean, pixels?: Uint8Array|null }} [options] `pixels`:
+ *   the frame for the tracker when it has not just seen `data` (null: the frame track() uploaded)
  * @returns {Promise<{ frame: import('./aumotionFrame.js').AumotionFrame|null, starts: object[] }>} frame: the
  *   acquired frame, or null when the pass detected nothing (the tracker is left as it was); starts: those of
  *   the last acquire (the same starts on the same frame give the same fit)
  */
-export async function detectAndAcquire(detector, tracker, data, width, height, { zoomOut = 1, timeMs = 0, deferRefine = false } = {}) {
+export async function detectAndAcquire(detector, tracker, data, width, height, { zoomOut = 1, timeMs = 0, deferRefine = false, pixels = null } = {}) {
   const faces = await detector.detect(data, width, height, { zoomOut, deferRefine });
   if (!faces.length) return { frame: null, starts: [] };
   const [best, ...others] = faces;
   if (!(best.refinable && best.score >= ACQUIRE_MIN_SCORE)) {
     const starts = acquireStarts(faces);
-    return { frame: tracker.acquire(null, width, height, starts, timeMs), starts };
+    return { frame: tracker.acquire(pixels, width, height, starts, timeMs), starts };
   }
   let starts = acquireStarts([best], undefined, undefined, { sweeps: false }); // its unrefined starts first
-  const frame = tracker.acquire(null, width, height, starts, timeMs);
+  const frame = tracker.acquire(pixels, width, height, starts, timeMs);
   if (frame.face) return { frame, starts };
   starts = refinedStarts(await detector.refineDetection(data, width, height, best), others);
   return { frame: tracker.acquire(null, width, height, starts, timeMs), starts };
