@@ -228,6 +228,27 @@ def gate_detections(gate, det, rgb, gray, dets, counts):
     return gated + gate_starts(gate, gray, W, H, rest, prior=0)
 
 
+def photo_gated(gate, det, rgb, gray, dets, counts, mirror=True):
+    """Ours through the SDM gate as the pipeline's first frame after reset() (a photo; pipeline.js
+    _firstAcquire) from the plain pass's detections `dets`: when that acquires nothing or only a fit under
+    CONFIDENT_FIT, the zoomed-out pass too, the more confident kept; when neither acquires, (`mirror`) the
+    mirrored frame. counts: zoom_pass / zoom_pass_found, mirror_pass / mirror_pass_found, refine_runs."""
+    gated = gate_detections(gate, det, rgb, gray, dets, counts)
+    sure = max((c for _, _, c in gated), default=-1.0)
+    if sure >= CONFIDENT_FIT:
+        return gated
+    zoomed = gate_detections(gate, det, rgb, gray, det(rgb, zoom_out=ZOOM_OUT), counts)
+    counts["zoom_pass"] += 1
+    if zoomed and max(c for _, _, c in zoomed) > sure:
+        gated = zoomed
+        counts["zoom_pass_found"] += 1
+    if not gated and mirror:
+        gated = mirrored_second_chance(gate, det, rgb, gray, counts)
+        counts["mirror_pass"] += 1
+        counts["mirror_pass_found"] += bool(gated)
+    return gated
+
+
 def mirrored_second_chance(gate, det, rgb, gray, counts):
     """pipeline.js _mirroredAcquire, for a photo on which neither pass acquired anything: the plain pass,
     then the zoomed-out one, on the frame flipped left-right; the first fit there starts one more fit on
@@ -307,7 +328,7 @@ def main():
     for name in names:
         items = sets[name][:args.limit] if args.limit else sets[name]
         acc = {k: dict(hit=0, fp=0, fp_gated=0, hit_gated=0, ious=[], nme=[], zoom_pass=0, zoom_pass_found=0, refine_runs=0,
-                       refined_upfront=0, nme_kept=[], mirror_pass=0, mirror_pass_found=0) for k in ("ours", "mediapipe", "haar")}
+                       refined=0, nme_kept=[], mirror_pass=0, mirror_pass_found=0) for k in ("ours", "mediapipe", "haar")}
         acc["reacquire"] = dict(hit_gated=0, fp_gated=0, refine_runs=0, nme_kept=[])
         n_faces = sum(len(d["gts"]) for d in items)
         t_set = time.time()
@@ -320,7 +341,7 @@ def main():
             ours = det(rgb)
             ms_ours.append((time.perf_counter() - t) * 1000) if (W, H) == (640, 480) else None
             methods = {"ours": [(o["box"], o["roll"], o["upright"]) for o in ours]}
-            acc["ours"]["refined_upfront"] += bool(ours) and bool(ours[0].get("refined"))
+            acc["ours"]["refined"] += bool(ours) and bool(ours[0].get("refined"))
             # the same frame re-acquired in a video (pipeline.js: one plain pass, the refinement deferred)
             tally_gated(acc["reacquire"], gate_detections(gate, det, rgb, gray, det(rgb, defer_refine=True), acc["reacquire"]),
                         gts, d["pts"] if name.startswith("lm_val") else None)
@@ -341,20 +362,7 @@ def main():
                 # one of its starts passes); Haar as process() fits each box with the detector prior
                 # (both with FaceTracker::acquireFrom's refits)
                 if meth == "ours":
-                    gated = gate_detections(gate, det, rgb, gray, ours, a)
-                    sure = max((c for _, _, c in gated), default=-1.0)
-                    if sure < CONFIDENT_FIT:
-                        # nothing acquired, or only an unsure fit: the zoomed-out pass, as the pipeline's first
-                        # detection after reset() (a photo); the pass with the more confident fit is kept
-                        zoomed = gate_detections(gate, det, rgb, gray, det(rgb, zoom_out=ZOOM_OUT), a)
-                        a["zoom_pass"] += 1
-                        if zoomed and max(c for _, _, c in zoomed) > sure:
-                            gated = zoomed
-                            a["zoom_pass_found"] += 1
-                        if not gated:
-                            gated = mirrored_second_chance(gate, det, rgb, gray, a)
-                            a["mirror_pass"] += 1
-                            a["mirror_pass_found"] += bool(gated)
+                    gated = photo_gated(gate, det, rgb, gray, ours, a)
                 else:
                     gated = gate_starts(gate, gray, W, H, [((b, 0.0), i) for i, (b, _, _) in enumerate(dl)], prior=1)
                 tally_gated(a, gated, gts, d["pts"] if name.startswith("lm_val") else None)
@@ -389,7 +397,7 @@ def main():
                 r["fp_per_image_sdm_gated"] = a["fp_gated"] / max(1, len(items))
             if meth == "ours":
                 r["zoom_pass_images"], r["zoom_pass_acquired"] = a["zoom_pass"], a["zoom_pass_found"]
-                r["refined_images"] = a["refined_upfront"]
+                r["refined_images"] = a["refined"]
                 r["mirror_pass_images"], r["mirror_pass_acquired"] = a["mirror_pass"], a["mirror_pass_found"]
             if a["nme"]:
                 r["nme_fit_from_box"] = float(np.mean(a["nme"])) if meth != "mediapipe" else None

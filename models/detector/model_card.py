@@ -226,42 +226,40 @@ def main():
     print("wrote models/MODEL_CARD_detector.md")
 
 
-# Our gated recall per set before the SDM's stages were trained on this detector's starts (commit cb8fd01's
-# models/face_detector.metrics.json), for the card's before/after sentence.
-GATED_BEFORE_SDM_STARTS = {"lm_val": 0.9911, "lm_val_tight": 0.9866, "lm_val640": 0.9866, "lm_val_small": 0.9866,
-                           "lm_val_rot": 0.9509, "lm_val_dark": 0.9643, "lm_val_tight_dark": 0.9777, "lm_val_yaw": 0.95,
-                           "expr": 0.9679, "utk": 0.99, "video": 0.997}
-
-
-# ... and after that, at the acquire threshold 0.99 (Youden's J against near misses; commit 59b88d2).
-GATED_AT_THRESHOLD_099 = {"lm_val": 0.9911, "lm_val_tight": 0.9911, "lm_val640": 1.0, "lm_val_small": 0.9777,
-                          "lm_val_rot": 0.9866, "lm_val_dark": 0.9732, "lm_val_tight_dark": 0.9866, "lm_val_yaw": 1.0,
-                          "expr": 0.9647, "utk": 0.988, "video": 0.994}
-
-
-# ... and after that, at the acquire threshold bounded by off-face fits (0.92), before the scale sweep
-# (commit 44bdda3).
-GATED_BEFORE_SCALE_SWEEP = {"lm_val": 0.9955, "lm_val_tight": 0.9911, "lm_val640": 1.0, "lm_val_small": 0.9821,
-                            "lm_val_rot": 0.9911, "lm_val_dark": 0.9821, "lm_val_tight_dark": 0.9866, "lm_val_yaw": 1.0,
-                            "expr": 0.9764, "utk": 0.992, "video": 0.997}
-
-
-# ... and after the scale sweep, before the zoomed-out pass (commit 3aab037).
-GATED_BEFORE_ZOOM_OUT = {"lm_val": 0.9955, "lm_val_tight": 0.9911, "lm_val640": 1.0, "lm_val_small": 0.9821,
-                         "lm_val_rot": 0.9911, "lm_val_dark": 0.9866, "lm_val_tight_dark": 0.9866, "lm_val_yaw": 1.0,
-                         "expr": 0.9771, "utk": 0.993, "video": 1.0}
-
-
-# ... and after the zoomed-out pass, before it also ran for unsure fits (CONFIDENT_FIT; commit 13fad79).
-GATED_BEFORE_CONFIDENT_FIT = {"lm_val": 0.9955, "lm_val_tight": 0.9955, "lm_val640": 1.0, "lm_val_small": 0.9911,
-                              "lm_val_rot": 0.9955, "lm_val_dark": 0.9911, "lm_val_tight_dark": 0.9955, "lm_val_yaw": 1.0,
-                              "expr": 0.9784, "utk": 0.994, "video": 1.0}
-
-
-# ... and with it, before the last try on the mirrored frame (commit f3b3cf2).
-GATED_BEFORE_MIRROR = {"lm_val": 0.9955, "lm_val_tight": 1.0, "lm_val640": 1.0, "lm_val_small": 0.9911,
-                       "lm_val_rot": 0.9955, "lm_val_dark": 0.9911, "lm_val_tight_dark": 0.9955, "lm_val_yaw": 1.0,
-                       "expr": 0.9784, "utk": 0.994, "video": 1.0}
+def gated_history(m):
+    """Our gated recall per set at each runtime change since the SDM's stages were trained on this
+    detector's starts, oldest first: (the card's words for the change that came next, the committed
+    models/face_detector.metrics.json's recall before it, at the commit named). The card's sentence
+    compares each with the next and the last with the measured one."""
+    return [
+        # before the SDM's stages were trained on this detector's starts (commit cb8fd01)
+        ("Since the SDM's stages were trained on this detector's own starts (models/MODEL_CARD_sdm68.md; before, "
+         "upright starts in a box as noisy as Haar's), gated recall ",
+         {"lm_val": 0.9911, "lm_val_tight": 0.9866, "lm_val640": 0.9866, "lm_val_small": 0.9866, "lm_val_rot": 0.9509,
+          "lm_val_dark": 0.9643, "lm_val_tight_dark": 0.9777, "lm_val_yaw": 0.95, "expr": 0.9679, "utk": 0.99, "video": 0.997}),
+        # at the acquire threshold 0.99 (Youden's J against near misses; commit 59b88d2)
+        (f"; with the acquire threshold bounded by off-face fits instead of near misses (0.99 → "
+         f"{m['sdm_acquire_threshold']:.2f}, models/MODEL_CARD_sdm68.md), it ",
+         {"lm_val": 0.9911, "lm_val_tight": 0.9911, "lm_val640": 1.0, "lm_val_small": 0.9777, "lm_val_rot": 0.9866,
+          "lm_val_dark": 0.9732, "lm_val_tight_dark": 0.9866, "lm_val_yaw": 1.0, "expr": 0.9647, "utk": 0.988, "video": 0.994}),
+        # before the scale sweep (commit 44bdda3)
+        (f"; with the scale sweep ({len(R.SCALE_SWEEP)} more starts for a detection whose other starts all fail), it ",
+         {"lm_val": 0.9955, "lm_val_tight": 0.9911, "lm_val640": 1.0, "lm_val_small": 0.9821, "lm_val_rot": 0.9911,
+          "lm_val_dark": 0.9821, "lm_val_tight_dark": 0.9866, "lm_val_yaw": 1.0, "expr": 0.9764, "utk": 0.992, "video": 0.997}),
+        # before the zoomed-out pass (commit 3aab037)
+        ("; with the zoomed-out pass (tried where the plain one acquires nothing), it ",
+         {"lm_val": 0.9955, "lm_val_tight": 0.9911, "lm_val640": 1.0, "lm_val_small": 0.9821, "lm_val_rot": 0.9911,
+          "lm_val_dark": 0.9866, "lm_val_tight_dark": 0.9866, "lm_val_yaw": 1.0, "expr": 0.9771, "utk": 0.993, "video": 1.0}),
+        # before it also ran for unsure fits (CONFIDENT_FIT; commit 13fad79)
+        (f"; with that pass also tried where the plain one's fit scores under {R.CONFIDENT_FIT}, the more confident "
+         "fit kept, it ",
+         {"lm_val": 0.9955, "lm_val_tight": 0.9955, "lm_val640": 1.0, "lm_val_small": 0.9911, "lm_val_rot": 0.9955,
+          "lm_val_dark": 0.9911, "lm_val_tight_dark": 0.9955, "lm_val_yaw": 1.0, "expr": 0.9784, "utk": 0.994, "video": 1.0}),
+        # before the last try on the mirrored frame (commit f3b3cf2)
+        ("; with the last try on the mirrored frame, it ",
+         {"lm_val": 0.9955, "lm_val_tight": 1.0, "lm_val640": 1.0, "lm_val_small": 0.9911, "lm_val_rot": 0.9955,
+          "lm_val_dark": 0.9911, "lm_val_tight_dark": 0.9955, "lm_val_yaw": 1.0, "expr": 0.9784, "utk": 0.994, "video": 1.0}),
+    ]
 
 
 def reacquired(row):
@@ -294,20 +292,12 @@ def gated_shortfall(m):
     if not short:
         return "- Recall after the SDM gate is at least MediaPipe's on every set above."
     raw = min(m["sets"][k]["ours"]["recall"] for k, _ in short)
+    history = gated_history(m)
+    nexts = [recall for _, recall in history[1:]] + [measured_gated(m)]
     return ("- **Recall after the SDM gate is below MediaPipe's** on " + ", ".join(f"{k} ({100 * d:+.1f} points)" for k, d in short)
             + f": the detector itself finds {100 * raw:.1f}–100 % of those faces (raw recall), but the SDM fit from its "
-            "starts fails the acquire threshold on some. MediaPipe's own landmarker has no such gate. Since the SDM's "
-            "stages were trained on this detector's own starts (models/MODEL_CARD_sdm68.md; before, upright starts in a "
-            "box as noisy as Haar's), gated recall " + before_after(GATED_BEFORE_SDM_STARTS, GATED_AT_THRESHOLD_099)
-            + f"; with the acquire threshold bounded by off-face fits instead of near misses (0.99 → "
-            f"{m['sdm_acquire_threshold']:.2f}, models/MODEL_CARD_sdm68.md), it " + before_after(GATED_AT_THRESHOLD_099, GATED_BEFORE_SCALE_SWEEP)
-            + f"; with the scale sweep ({len(R.SCALE_SWEEP)} more starts for a detection whose other starts all fail), it "
-            + before_after(GATED_BEFORE_SCALE_SWEEP, GATED_BEFORE_ZOOM_OUT)
-            + f"; with the zoomed-out pass (tried where the plain one acquires nothing), it "
-            + before_after(GATED_BEFORE_ZOOM_OUT, GATED_BEFORE_CONFIDENT_FIT)
-            + f"; with that pass also tried where the plain one's fit scores under {R.CONFIDENT_FIT}, the more confident "
-            "fit kept, it " + before_after(GATED_BEFORE_CONFIDENT_FIT, GATED_BEFORE_MIRROR)
-            + "; with the last try on the mirrored frame, it " + before_after(GATED_BEFORE_MIRROR, measured_gated(m))
+            "starts fails the acquire threshold on some. MediaPipe's own landmarker has no such gate. "
+            + "".join(words + before_after(before, after) for (words, before), after in zip(history, nexts))
             + ". What is left (face by face, `evaluate_detector.SdmGate`): on faces/expressions and faces/utkface most "
             "misses are fits 5–15 % off the teacher's points scored under the threshold; the mirrored frame acquires 7 of "
             "the 30 expression photos and the one landmarks/val face that nothing acquires, but a fit on the frame itself "

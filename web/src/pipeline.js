@@ -96,10 +96,10 @@ export class Aumotion {
     if (frame.face && frame.confidence >= CONFIDENT_FIT) return frame;
     const plainConfidence = frame.face ? frame.confidence : -Infinity;
     const zoomed = await this._acquirePass(data, width, height, ZOOM_OUT, timeMs);
-    if (!zoomed.frame) return plainConfidence === -Infinity ? this._mirroredAcquire(frame, data, width, height, timeMs) : frame;
     // (the tracker's frame is one object: it now holds the zoomed-out pass's fit, if any)
-    if (zoomed.frame.face && zoomed.frame.confidence > plainConfidence) return zoomed.frame;
-    if (plainConfidence === -Infinity) return this._mirroredAcquire(zoomed.frame, data, width, height, timeMs); // neither pass acquired
+    if (zoomed.frame?.face && zoomed.frame.confidence > plainConfidence) return zoomed.frame;
+    if (plainConfidence === -Infinity) return this._mirroredAcquire(data, width, height, timeMs); // neither pass acquired
+    if (!zoomed.frame) return frame; // nothing detected: the tracker still holds the plain pass's fit
     // the plain pass's fit was the better one: fit it again (the same starts on the same frame give the same fit)
     return this.tracker.acquire(null, width, height, plain.starts, timeMs);
   }
@@ -108,8 +108,7 @@ export class Aumotion {
   // so the same two passes run on the frame flipped left-right, and a fit there starts one more fit on
   // the frame itself (faceDetector.js mirroredStart). On landmarks/val's rolled and small-face copies this
   // acquires one face each that nothing else does, and no face-free frame (evaluate_detector.py).
-  async _mirroredAcquire(frame, data, width, height, timeMs) {
-    if (!(data?.length >= width * height * 4)) return frame;
+  async _mirroredAcquire(data, width, height, timeMs) {
     const mirrored = this._mirrorBuffer = mirrorFrame(data, width, height, this._mirrorBuffer);
     let found = null;
     for (const zoomOut of [1, ZOOM_OUT]) {
