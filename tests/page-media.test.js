@@ -182,6 +182,10 @@ describe('the page under a strict CSP: bad media, a long video, nothing uploaded
     const faces = Number(/Face in (\d+) frames/.exec(r.result)?.[1]);
     assert.match(r.result, /face\.mp4: 10 frames \(640×480/);
     assert.ok(faces >= 8, r.result);
+    // The same file chosen again (a second export of it) processes again.
+    const again = await dropVideo('face.mp4');
+    assert.equal(again.error, '');
+    assert.match(again.result ?? '', /face\.mp4: 10 frames \(640×480/, 'the same file a second time');
   });
 
   test('bad avatars show a specific message each; the default avatar stays; a good one loads after', async () => {

@@ -30,6 +30,7 @@ import { cliBenchMissing, cliTable, measureCliVsMediapipe, pythonMediapipeVersio
 import { auResponseSection, loadEval } from './auResponseSection.js';
 import { buildBenchPage } from './builtBenchPage.js';
 import { startWasmTrace } from './wasmCompileTrace.js';
+import { GOAL_EXPORT_X, benchPageExport, pageExportSection } from './pageExport.js';
 
 const W = 640, H = 480;
 const CLIPS = [
@@ -581,7 +582,7 @@ function cliBottleneck(rows) {
       : `The per-frame cost is the larger part: ${fmtRatio(ours / theirs)} MediaPipe's.`);
 }
 
-function report({ rows, chromium, cold, cli, startedAt, seconds, load0, load1 }) {
+function report({ rows, chromium, cold, cli, exported, startedAt, seconds, load0, load1 }) {
   const mp = (v) => (HAVE_MP ? v : NA_MP);
   const L = [];
   L.push('# Benchmarks', '');
@@ -603,6 +604,10 @@ function report({ rows, chromium, cold, cli, startedAt, seconds, load0, load1 })
     L.push(`- Whole frame, ours/MediaPipe (goal ≤ ${GOAL_FRAME}×): ${span(ratios(1))} with 1 thread, ${span(ratios(2))} with 2 threads over ${rows.length} clip(s): ${ok([...ratios(1), ...ratios(2)], GOAL_FRAME)}.`);
     if (cold.ours1 && cold.mediapipe) L.push(`- Cold start, ours/MediaPipe (goal ≤ ${GOAL_COLD}×): ${fmtRatio(cold.ours1.coldMs / cold.mediapipe.coldMs)} with 1 thread (${fmt(cold.ours1.coldMs, 0)} vs ${fmt(cold.mediapipe.coldMs, 0)} ms), ${fmtRatio(cold.ours2.coldMs / cold.mediapipe.coldMs)} with 2 threads; download ${MB(cold.ours1.bytes)} vs ${MB(cold.mediapipe.bytes)}` +
       (cold.oursBuilt && cold.mediapipeBuilt ? `; both pages built by vite (as the app ships): ${fmtRatio(cold.oursBuilt.coldMs / cold.mediapipeBuilt.coldMs)} (${fmt(cold.oursBuilt.coldMs, 0)} vs ${fmt(cold.mediapipeBuilt.coldMs, 0)} ms).` : '.'));
+    if (exported?.length) {
+      const xs = exported.map((e) => e.warm.exportX);
+      L.push(`- Page video export at 640×480 (goal ≥ ${GOAL_EXPORT_X}× real time): ${fmt(Math.min(...xs), 1)}×–${fmt(Math.max(...xs), 1)}× over ${xs.length} clip(s), the app as built, a second drop of each file: ${Math.min(...xs) >= GOAL_EXPORT_X ? 'goal met' : Math.max(...xs) < GOAL_EXPORT_X ? 'goal missed' : 'goal missed on some'} ([Page video export](#page-video-export-the-app-as-it-ships)).`);
+    }
     if (pooled) L.push(`- Agreement with MediaPipe over ${pooled.frames} frames: AU MAE ${fmt(pooled.mae, 3)}, mean r ${fmt(pooled.r, 2)} over the ${pooled.activeAus} AUs that move; head yaw / pitch / roll MAE ${fmt(pooled.yaw, 1)}° / ${fmt(pooled.pitch, 1)}° / ${fmt(pooled.roll, 1)}°.`);
     L.push('- Where the time goes, and what would fix what misses: [Analysis](#analysis-generated-from-the-numbers-above).', '');
   }
@@ -813,11 +818,14 @@ async function main() {
   }
   const access = await benchVideoAccess(real ? CLIPS.slice(0, 2) : []);
   for (const a of access ?? []) console.log(`video access ${a.clip}: ${a.runs.map((r) => `${r.way}${r.rate ? 'x' + r.rate : ''} ${r.processed}/${r.total} ${fmt(r.fps, 0)} fps`).join(', ')}`);
+  const exported = real && HAVE_CHROMIUM ? await benchPageExport(CLIPS.map((c) => join(SHARED, 'videos', c))) : null;
+  for (const e of exported ?? []) console.log(`page export ${e.clip}: video ${fmt(e.warm.videoX, 1)}x, .glb ${fmt(e.warm.glbMs, 0)} ms, export ${fmt(e.warm.exportX, 1)}x real time (first drop ${fmt(e.first.exportX, 1)}x)`);
   const cliMissing = real ? cliBenchMissing() : 'no shared clips';
   const cli = cliMissing ? { skipped: cliMissing } : { reps: 3, rows: measureCliVsMediapipe(CLIPS.map((c) => join(SHARED, 'videos', c)), { reps: 3 }) };
   if (cli.rows) console.log(`cli vs MediaPipe native: ${cliTable(cli.rows).ratio.toFixed(2)}x`);
-  const md = report({ rows, chromium, cold, cli, startedAt, seconds: (performance.now() - t0) / 1000, load0, load1: loadavg() }) + '\n' +
-    [...videoAccessSection(access), ...auResponseSection(loadEval(ROOT))].join('\n');
+  const pipelineMs = Object.fromEntries(rows.filter((r) => r.timing).map((r) => [r.name, r.timing[1].ours.median]));
+  const md = report({ rows, chromium, cold, cli, exported, startedAt, seconds: (performance.now() - t0) / 1000, load0, load1: loadavg() }) + '\n' +
+    [...pageExportSection(exported, pipelineMs), ...videoAccessSection(access), ...auResponseSection(loadEval(ROOT))].join('\n');
   if (QUICK) {
     if (process.env.BENCH_DEBUG) console.log(md);
     console.log(`quick run done in ${((performance.now() - t0) / 1000).toFixed(1)} s (no report written)`);

@@ -141,11 +141,18 @@ $('smoothing').addEventListener('change', () => avatar.setAttribute('smoothing',
 
 // ---- avatar picker ----------------------------------------------------------------------------
 
+// Each input forgets its file once taken, so choosing the same file again (a second export of the same
+// video, the same avatar after another) fires 'change' again.
+function takeFile(input) {
+  const file = input.files[0];
+  input.value = '';
+  return file;
+}
 $('avatar-pick').addEventListener('change', () => {
   if ($('avatar-pick').value === 'file') $('avatar-file').click();
   else avatar.setAvatar(DEFAULT_AVATAR_URL).catch(() => {});
 });
-$('avatar-file').addEventListener('change', () => loadAvatarFile($('avatar-file').files[0]));
+$('avatar-file').addEventListener('change', () => loadAvatarFile(takeFile($('avatar-file'))));
 
 async function loadAvatarFile(file) {
   if (!file) return;
@@ -181,7 +188,7 @@ async function isAvatarFile(file) {
   const head = new Uint8Array(await file.slice(0, 4).arrayBuffer());
   return String.fromCharCode(...head) === 'glTF';
 }
-$('video-file').addEventListener('change', () => $('video-file').files[0] && processVideo($('video-file').files[0]));
+$('video-file').addEventListener('change', () => { const file = takeFile($('video-file')); if (file) processVideo(file); });
 $('cancel').addEventListener('click', () => controller?.abort());
 
 async function processVideo(file) {
