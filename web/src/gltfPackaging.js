@@ -6,7 +6,7 @@
 // MeshoptDecoder, Babylon.js; several times smaller), on request.
 //
 //   packGltf(doc, 'none' | 'meshopt');   // before io.writeBinary(doc) (an io with the meshopt encoder)
-import { Accessor } from '@gltf-transform/core';
+import { Accessor, MathUtils } from '@gltf-transform/core';
 import { EXTMeshoptCompression, KHRMeshQuantization } from '@gltf-transform/extensions';
 import { AumotionError } from './aumotionError.js';
 
@@ -54,9 +54,13 @@ function dequantize(doc) {
   const toFloat = (accessor) => {
     if (done.has(accessor)) return;
     done.add(accessor);
-    if (accessor.getComponentType() !== Accessor.ComponentType.FLOAT) {
-      const n = accessor.getCount(), size = accessor.getElementSize(), out = new Float32Array(n * size), el = [];
-      for (let i = 0; i < n; i++) out.set(accessor.getElement(i, el), i * size); // getElement denormalises
+    const type = accessor.getComponentType();
+    if (type !== Accessor.ComponentType.FLOAT) {
+      // The whole array at once, as getElement() would denormalise each element (~30x faster: this was
+      // a quarter of an export's time on the default avatar).
+      const array = accessor.getArray(), out = new Float32Array(array.length);
+      if (accessor.getNormalized()) for (let i = 0; i < array.length; i++) out[i] = MathUtils.decodeNormalizedInt(array[i], type);
+      else out.set(array);
       accessor.setArray(out).setNormalized(false);
     }
   };
