@@ -7,6 +7,7 @@ AUROC, AU response on rendered avatars) and metrics' `label_sources` (AU -> what
     python3 models/au/model_card.py --eval /tmp/x.eval.json --out /tmp/card.md   # a candidate's card, elsewhere
 """
 import argparse
+import hashlib
 import json
 from pathlib import Path
 
@@ -290,6 +291,19 @@ _Generated from `{source}`: `{ev['generated_by']}` on {ev['date']}, model `{m['p
 """
 
 
+def resaved_note(ev):
+    """Names the evaluated file's hash beside the shipped one's when the optimisation step came after
+    the evaluation (it changes the bytes, not the outputs)."""
+    shipped = ROOT / "models" / "au24.int8.onnx"
+    if ev is None or not shipped.exists():
+        return ""
+    sha = hashlib.sha256(shipped.read_bytes()).hexdigest()
+    if sha == ev["model"]["sha256"]:
+        return ""
+    return (f" The evaluation above ran on the file before that step (sha256 {ev['model']['sha256'][:12]}…); "
+            f"the shipped file is sha256 {sha[:12]}….")
+
+
 EVAL_STEP = "python3 models/au/evaluate.py --au-response DIR   # per-AU tables; DIR from ../shared/tools/au_response/run.sh --out DIR\n"
 
 
@@ -367,6 +381,9 @@ Raw model output, per clip (Python, float model, crops from the dataset):
 {eval_sections(ev, repo_path(args.eval))}## Int8 (the shipped default)
 `models/au24.int8.onnx` is `python3 models/au/quantize.py`: static QDQ quantisation with per-channel
 int8 weights and uint8 activations, calibrated on 200 training crops (150 real, 50 synthetic). The runtime loads it by default.
+Its last step bakes onnxruntime's graph optimisations into the file (`models/tools/ort_optimize.py`), so
+onnxruntime-web opens it without optimising it again (a faster cold start) and gets the same outputs
+(`tests/ort-session.test.js`).{resaved_note(ev)}
 
 - Validation loss: {m['int8']['int8_loss']:.4f}, against {m['int8']['float32_loss']:.4f} for float32
 - Size: {m['int8']['int8_bytes'] / 1e6:.2f} MB, against {m['int8']['float32_bytes'] / 1e6:.2f} MB

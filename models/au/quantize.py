@@ -22,6 +22,8 @@ ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
 from dataset import load_dataset, load_synth  # noqa: E402
 from train_au import to_input  # noqa: E402
+sys.path.insert(0, str(ROOT / "models" / "tools"))
+from ort_optimize import optimize  # noqa: E402
 
 
 class Calibration(CalibrationDataReader):
@@ -41,10 +43,12 @@ def first_conv(path):
 
 def quantize(src, dst, calibration):
     """The shipped int8 recipe (also models/au/time_arch.py's): static QDQ, uint8 activations, per-channel
-    int8 weights, the first convolution kept float."""
+    int8 weights, the first convolution kept float; saved with onnxruntime's graph optimisations baked
+    in (models/tools/ort_optimize.py: a faster cold start, the same outputs)."""
     quantize_static(str(src), str(dst), calibration, quant_format=QuantFormat.QDQ,
                     activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=True,
                     nodes_to_exclude=[first_conv(src)])
+    optimize(dst)
 
 
 def loss(path, crops, labels):

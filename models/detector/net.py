@@ -9,9 +9,15 @@ Outputs per level (s8, s16, s32): [1, 7, H/s, W/s] =
   3, 4   log(box width / (4*s)), log(box height / (4*s))  (box = the 68-landmark box)
   5, 6   roll: (cos, sin) of the eye line angle (unnormalised)
 """
+import sys
+from pathlib import Path
+
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+from ort_optimize import optimize  # noqa: E402
 
 STRIDES = (8, 16, 32)
 OUT_CH = 7
@@ -97,3 +103,4 @@ def export_onnx(model, path, h=128, w=160):
                       dynamic_axes={"image": {2: "h", 3: "w"}, "s8": {2: "h8", 3: "w8"},
                                     "s16": {2: "h16", 3: "w16"}, "s32": {2: "h32", 3: "w32"}},
                       opset_version=13, do_constant_folding=True, dynamo=False)
+    optimize(path)  # onnxruntime's graph optimisations baked in: a faster cold start, the same outputs

@@ -6,6 +6,7 @@
 import * as ort from 'onnxruntime-web/wasm';
 import { AU_COUNT } from './auNames.js';
 import { loadBytes } from './assets.js';
+import { createOrtSession } from './ortSession.js';
 import { AumotionError } from './aumotionError.js';
 
 // The int8 model is the default: about 1.4x faster in onnxruntime-web and 3.7x smaller, for a
@@ -85,12 +86,7 @@ export class AuRegressor {
 export async function createAuRegressor({ model, threads, wasmPaths } = {}) {
   configureOrt({ threads, wasmPaths });
   const bytes = await loadBytes(model ?? AU_MODEL_URL, 'AU model');
-  let session;
-  try {
-    session = await ort.InferenceSession.create(bytes, { executionProviders: ['wasm'], graphOptimizationLevel: 'all' });
-  } catch (err) {
-    throw new AumotionError('MODEL', `the AU model cannot be loaded (${String(err.message ?? err).split('\n')[0]})`);
-  }
+  const session = await createOrtSession(bytes, 'the AU model');
   const dims = session.inputMetadata?.[0]?.shape;
   const size = Array.isArray(dims) && typeof dims[2] === 'number' ? dims[2] : AU_INPUT_SIZE;
   const regressor = new AuRegressor(session, size);

@@ -5,6 +5,7 @@
 // models/detector/detector_runtime.py is the Python twin (same resize, decode and NMS).
 import * as ort from 'onnxruntime-web/wasm';
 import { loadBytes } from './assets.js';
+import { createOrtSession } from './ortSession.js';
 import { AumotionError } from './aumotionError.js';
 
 export const DETECTOR_MODEL_URL = new URL('../../models/face_detector.onnx', import.meta.url);
@@ -426,14 +427,8 @@ export async function createFaceDetector({ model = DETECTOR_MODEL_URL, threads, 
   if (threads != null) ort.env.wasm.numThreads = threads;
   if (wasmPaths) ort.env.wasm.wasmPaths = wasmPaths;
   const bytes = model instanceof Uint8Array ? model : await loadBytes(model, 'face detector model');
-  const opts = { executionProviders: ['wasm'], graphOptimizationLevel: 'all' };
-  let session;
-  try {
-    session = await ort.InferenceSession.create(bytes, opts);
-  } catch (e) {
-    throw new AumotionError('MODEL', `the face detector model could not be loaded: ${e?.message ?? e}`);
-  }
-  return new FaceDetector(session, { threshold, maxInput, createRefineSession: () => ort.InferenceSession.create(bytes, opts) });
+  const session = await createOrtSession(bytes, 'the face detector model');
+  return new FaceDetector(session, { threshold, maxInput, createRefineSession: () => createOrtSession(bytes, 'the face detector model') });
 }
 
 /**
