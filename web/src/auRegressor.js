@@ -6,7 +6,7 @@
 import * as ort from 'onnxruntime-web/wasm';
 import { AU_COUNT } from './auNames.js';
 import { loadBytes } from './assets.js';
-import { createOrtSession } from './ortSession.js';
+import { configureOrt, createOrtSession } from './ortSession.js';
 import { AumotionError } from './aumotionError.js';
 
 // The int8 model is the default: about 1.4x faster in onnxruntime-web and 3.7x smaller, for a
@@ -22,7 +22,7 @@ export const AU_INPUT_SIZE = 96;
 /** True inside a Web Worker. */
 const IN_WORKER = typeof WorkerGlobalScope !== 'undefined' && globalThis instanceof WorkerGlobalScope;
 
-function configureOrt({ threads, wasmPaths }) {
+function defaultThreads() {
   // Threads only where SharedArrayBuffer is usable (a cross-origin isolated page, or Node), and not
   // by default inside a worker: onnxruntime-web starts its threads from its own script URL, which a
   // bundler (vite) folds into our worker's bundle, and those threads then never start. In a worker
@@ -31,9 +31,7 @@ function configureOrt({ threads, wasmPaths }) {
   // the whole frame gets slower (docs/BENCHMARKS.md, 2 threads on 2 cores).
   const isolated = globalThis.crossOriginIsolated === true || typeof process !== 'undefined';
   const cores = globalThis.navigator?.hardwareConcurrency ?? 1;
-  ort.env.wasm.numThreads = threads ?? (isolated && !IN_WORKER && cores >= 4 ? Math.min(4, cores) : 1);
-  ort.env.wasm.simd = true;
-  if (wasmPaths) ort.env.wasm.wasmPaths = wasmPaths;
+  return isolated && !IN_WORKER && cores >= 4 ? Math.min(4, cores) : 1;
 }
 
 export class AuRegressor {
@@ -84,7 +82,7 @@ export class AuRegressor {
  * @returns {Promise<AuRegressor>}
  */
 export async function createAuRegressor({ model, threads, wasmPaths } = {}) {
-  configureOrt({ threads, wasmPaths });
+  configureOrt({ threads: threads ?? defaultThreads(), wasmPaths });
   const bytes = await loadBytes(model ?? AU_MODEL_URL, 'AU model');
   const session = await createOrtSession(bytes, 'the AU model');
   const dims = session.inputMetadata?.[0]?.shape;

@@ -5,7 +5,7 @@
 // models/detector/detector_runtime.py is the Python twin (same resize, decode and NMS).
 import * as ort from 'onnxruntime-web/wasm';
 import { loadBytes } from './assets.js';
-import { createOrtSession } from './ortSession.js';
+import { configureOrt, createOrtSession } from './ortSession.js';
 import { AumotionError } from './aumotionError.js';
 
 export const DETECTOR_MODEL_URL = new URL('../../models/face_detector.onnx', import.meta.url);
@@ -424,8 +424,7 @@ export class FaceDetector {
 
 /** @param {FaceDetectorOptions} [options] */
 export async function createFaceDetector({ model = DETECTOR_MODEL_URL, threads, wasmPaths, threshold, maxInput } = {}) {
-  if (threads != null) ort.env.wasm.numThreads = threads;
-  if (wasmPaths) ort.env.wasm.wasmPaths = wasmPaths;
+  configureOrt({ threads, wasmPaths });
   const bytes = model instanceof Uint8Array ? model : await loadBytes(model, 'face detector model');
   const session = await createOrtSession(bytes, 'the face detector model');
   return new FaceDetector(session, { threshold, maxInput, createRefineSession: () => createOrtSession(bytes, 'the face detector model') });

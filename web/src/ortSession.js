@@ -1,4 +1,5 @@
-// Opens an ONNX model in onnxruntime-web: the one way the AU regressor and the face detector do it.
+// onnxruntime-web's settings and how a model is opened in it: the one way the AU regressor and the
+// face detector do both.
 import * as ort from 'onnxruntime-web/wasm';
 import { AumotionError } from './aumotionError.js';
 
@@ -8,6 +9,17 @@ import { AumotionError } from './aumotionError.js';
 // Also in models/tools/ort_optimize.py.
 export const PREOPTIMIZED_KEY = 'aumotion.ort_optimized';
 const KEY_BYTES = new TextEncoder().encode(PREOPTIMIZED_KEY);
+
+/**
+ * Applies the given onnxruntime-web settings; an absent one stays as it is. Its environment is global
+ * and the first session fixes the thread count, so the AU regressor, created first, sets the default.
+ * @param {{ threads?: number, wasmPaths?: string|object }} settings
+ */
+export function configureOrt({ threads, wasmPaths } = {}) {
+  if (threads != null) ort.env.wasm.numThreads = threads;
+  if (wasmPaths) ort.env.wasm.wasmPaths = wasmPaths;
+  ort.env.wasm.simd = true;
+}
 
 /** True when the ONNX bytes hold the pre-optimised mark (a metadata_props key, stored verbatim). */
 export function isPreoptimized(bytes) {

@@ -32,8 +32,14 @@ export class Aumotion {
     this.regressor = regressor;
     this.smoother = smoother;
     this.detector = detector;
-    this._fresh = true; // no detection since the start or reset(): see _firstAcquire
-    this._zoomOut = 1; // the detector pass the next frame without a face takes
+    this._startSequence();
+  }
+
+  // A sequence starts (a new pipeline, reset()): no detection yet, so the first one may take both
+  // passes (_fresh, see _firstAcquire); _zoomOut is the pass the next frame without a face takes.
+  _startSequence() {
+    this._fresh = true;
+    this._zoomOut = 1;
   }
 
   /**
@@ -129,8 +135,7 @@ export class Aumotion {
   reset() {
     this.tracker.reset();
     this.smoother?.reset();
-    this._fresh = true; // its first detection may take both passes (_firstAcquire)
-    this._zoomOut = 1;
+    this._startSequence();
   }
 
   /**
