@@ -294,8 +294,10 @@ _Generated from `{source}`: `{ev['generated_by']}` on {ev['date']}, model `{m['p
 def resaved_note(ev):
     """Names the evaluated file's hash beside the shipped one's when the optimisation step came after
     the evaluation (it changes the bytes, not the outputs)."""
-    shipped = ROOT / "models" / "au24.int8.onnx"
-    if ev is None or not shipped.exists():
+    if ev is None:
+        return ""
+    shipped = ROOT / ev["model"]["path"]
+    if not shipped.exists():
         return ""
     sha = hashlib.sha256(shipped.read_bytes()).hexdigest()
     if sha == ev["model"]["sha256"]:

@@ -425,7 +425,7 @@ export class FaceDetector {
 /** @param {FaceDetectorOptions} [options] */
 export async function createFaceDetector({ model = DETECTOR_MODEL_URL, threads, wasmPaths, threshold, maxInput } = {}) {
   configureOrt({ threads, wasmPaths });
-  const bytes = model instanceof Uint8Array ? model : await loadBytes(model, 'face detector model');
+  const bytes = await loadBytes(model, 'face detector model'); // bytes given are used as they are
   const session = await createOrtSession(bytes, 'the face detector model');
   return new FaceDetector(session, { threshold, maxInput, createRefineSession: () => createOrtSession(bytes, 'the face detector model') });
 }
