@@ -146,7 +146,7 @@ test('API: 1x1 and 4K frames work (a face scaled into 3840x2160 is found); wrong
     assert.throws(() => tracker.process(new Uint8Array(16), NaN, 2), coded('BAD_ARGUMENT', /frame size NaN/));
     assert.throws(() => tracker.process(new Uint8Array(16), 2.5, 2), coded('BAD_ARGUMENT', /frame size/));
     assert.throws(() => tracker.process(new Float32Array(16), 2, 2), coded('BAD_ARGUMENT', /must be a Uint8Array/));
-    assert.throws(() => tracker.process(null, 2, 2), coded('BAD_ARGUMENT', /must be a Uint8Array/));
+    assert.throws(() => tracker.process(null, 2, 2), coded('BAD_ARGUMENT', /^no 2x2 frame is loaded \(pass its pixels\)$/)); // null = the frame already loaded
     await assert.rejects(pipeline.process(new Uint8Array(3), 1, 1, 0), coded('BAD_ARGUMENT', /neither RGBA nor gray/));
     // fitBox: NaN/inf/huge/off-frame/missing boxes.
     const px = new Uint8Array(64 * 64 * 4);

@@ -767,7 +767,7 @@ async function benchVideoAccess(clips) {
 function videoAccessSection(access) {
   if (!access) return [];
   const L = ['## Video files in the page: WebCodecs vs requestVideoFrameCallback', ''];
-  L.push('The whole pipeline on the page\'s thread, on every frame each way delivers (tests/browser/video-decode-bench.html). "webcodecs" = mediabunny demux + `VideoDecoder`, pixels by `copyTo(…, { format: \'RGBA\' })` (what the page uses, in its worker: web/src/pixelReader.js readFrame); "rvfc ×r" = a playing `<video>` at playbackRate r with `requestVideoFrameCallback`: frames that arrive while the pipeline is busy are lost.', '');
+  L.push('The whole pipeline on the page\'s thread, on every frame each way delivers (tests/browser/video-decode-bench.html). "webcodecs" = mediabunny demux + `VideoDecoder`, each frame handed to the core in the decoder\'s own 4:2:0 layout, which the core converts to RGBA (`processVideoFrame`: what the page uses, in its worker; web/src/faceTracker.js loadVideoFrame); "rvfc ×r" = a playing `<video>` at playbackRate r with `requestVideoFrameCallback`: frames that arrive while the pipeline is busy are lost.', '');
   L.push('| clip | way | frames processed / in the clip | kept | wall s | processed frames/s |', '|---|---|---|---|---|---|');
   for (const { clip, runs } of access) {
     for (const r of runs) L.push(`| ${clip} | ${r.way}${r.rate ? ` ×${r.rate}` : ''} | ${r.processed} / ${r.total} | ${fmt((100 * r.processed) / r.total, 0)} % | ${fmt(r.seconds, 2)} | ${fmt(r.fps, 0)} |`);

@@ -113,6 +113,6 @@ export function pageExportSection(rows, pipelineMs = {}) {
   const longest = rows.reduce((a, b) => (b.frames > a.frames ? b : a));
   L.push('', `"Per frame in the export" = the video's time ÷ its frames (what opening the file and the first detection cost included); "the pipeline alone" = process() on the same frames in the stage table above, with no decoding beside it. ` +
     `Later drops meet the goal on ${met.length} of ${rows.length} clips. ` +
-    (over.length ? `The export spends ${span(over, 2)} ms a frame beyond the pipeline: the frame's decode (on the same cores), its copy to RGBA, the worker's messages and the page's \`frame\` events, and per video the file's opening and the first detection. ` : '') +
+    (over.length ? `The export spends ${span(over, 2)} ms a frame beyond the pipeline: the frame's decode (on the same cores; in this thread, mediabunny feeding the decoder), its copy into the core (its own I420 bytes: faceTracker.js loadVideoFrame), the worker's messages and the page's \`frame\` events, and per video the file's opening and the first detection. ` : '') +
     `The .glb adds ${span(glb, 0)} ms whatever the length, so the shortest clips fall furthest below the goal (the longest, ${longest.clip}, ${longest.frames} frames: ${f(longest.warm.exportX)}×).`, '');  return L;
 }

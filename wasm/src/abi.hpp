@@ -38,6 +38,11 @@
 // The result's `mode`: X(name), numbered 0, 1, ... (aumotion::TrackMode).
 #define AU_MODES(X) X(none) X(detected) X(tracked)
 
+// Decoded video frames the core converts itself (au_tracker_load_yuv; yuv_frame.hpp): VideoFrame.format
+// and VideoColorSpace.matrix names -> codes.
+#define AU_YUV_LAYOUTS(X) X(I420, 1) X(NV12, 2)
+#define AU_YUV_MATRICES(X) X(bt601, 1) X(bt709, 2)
+
 // Return codes of the int entry points: X(name, value). Negative = failure; the tracker's error
 // text (au_tracker_error) then says why.
 #define AU_ERRORS(X) X(ok, 0) X(args, -1) X(model, -2) X(notReady, -3) X(size, -4)

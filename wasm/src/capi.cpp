@@ -12,6 +12,7 @@
 #include <vector>
 #include "abi.hpp"
 #include "face_crop.hpp"
+#include "yuv_frame.hpp"
 #include "face_tracker.hpp"
 
 using namespace aumotion;
@@ -53,6 +54,13 @@ thread_local std::string gLastError;
 struct Handle {
   FaceTracker tracker;
   std::vector<uint8_t> frame;  // RGBA or gray input written by the caller, reused across frames
+  std::vector<uint8_t> yuv;    // a decoded video frame (4:2:0) written by the caller, converted into `frame`
+  // A frame loaded as YUV (au_tracker_load_yuv) is converted into `frame` only where it is read (ensureRgba):
+  // `yuvDone` is the part converted so far, `yuvPending` whether some is not.
+  YuvFormat yuvFormat;
+  int yuvWidth = 0, yuvHeight = 0;
+  bool yuvPending = false;
+  PixelRect yuvDone;
   GrayImage gray;
   float result[kResSize] = {};
   std::vector<uint8_t> crop;   // last aligned face crop, RGB
@@ -124,6 +132,20 @@ std::string frameProblem(int w, int hgt, int channels, int buffer) {
   return {};
 }
 
+// The RGBA of `need` in the frame buffer, for a frame loaded as YUV: while tracking only the region around the
+// face is read (most of a webcam frame is not face), so the first read converts just that; a read beyond
+// what is converted converts the whole frame.
+void ensureRgba(Handle& h, const PixelRect& need) {
+  if (!h.yuvPending) return;
+  const int w = h.yuvWidth, hgt = h.yuvHeight;
+  const PixelRect n = need.clipped(w, hgt), d = h.yuvDone;
+  if (n.x0 >= n.x1 || n.y0 >= n.y1 || (n.x0 >= d.x0 && n.y0 >= d.y0 && n.x1 <= d.x1 && n.y1 <= d.y1)) return;
+  const bool nothingYet = d.x0 >= d.x1;
+  h.yuvDone = yuvToRgba(h.yuv.data(), w, hgt, h.yuvFormat, nothingYet ? n : PixelRect{0, 0, w, hgt}, h.frame.data());
+  h.yuvPending = !h.yuvDone.covers(w, hgt);
+}
+void ensureRgba(Handle& h) { ensureRgba(h, PixelRect{0, 0, h.yuvWidth, h.yuvHeight}); }
+
 // Gray view of the frame buffer (converting RGBA in place into the reused gray image); on failure
 // the reason is in h.error.
 bool frameView(Handle& h, int w, int hgt, int channels, GrayView& view) {
@@ -135,6 +157,7 @@ bool frameView(Handle& h, int w, int hgt, int channels, GrayView& view) {
   if (channels == 1) {
     view = GrayView{h.frame.data(), w, hgt, w};
   } else {
+    ensureRgba(h);
     rgbaToGray(h.frame.data(), w, hgt, h.gray);
     view = h.gray.view();
   }
@@ -152,6 +175,7 @@ int frameStep(void* p, int w, int hgt, int channels, const char* entry, FrameSte
   // frame is not face); the whole frame only when that fit needs more, or to detect.
   if (channels == 4 && h->tracker.tracking() && frameProblem(w, hgt, channels, int(h->frame.size())).empty()) {
     const PixelRect region = h->tracker.trackingRegion(w, hgt);
+    ensureRgba(*h, region);
     rgbaToGray(h->frame.data(), w, hgt, h->gray, region);
     const bool lostIsFinal = step == &FaceTracker::track;
     if (const FrameResult* r = h->tracker.trackInRegion(h->gray.view(), region, lostIsFinal)) {
@@ -191,6 +215,20 @@ constexpr AbiEntry kAbiStatus[] = {
     AU_ERRORS(AU_X)
 #undef AU_X
 };
+constexpr AbiEntry kAbiYuvLayouts[] = {
+#define AU_X(name, value) {#name, -1, value},
+    AU_YUV_LAYOUTS(AU_X)
+#undef AU_X
+};
+constexpr AbiEntry kAbiYuvMatrices[] = {
+#define AU_X(name, value) {#name, -1, value},
+    AU_YUV_MATRICES(AU_X)
+#undef AU_X
+};
+#define AU_X(name, value) static_assert(int(YuvLayout::name) == value, "abi.hpp AU_YUV_LAYOUTS: the codes are YuvLayout's");
+AU_YUV_LAYOUTS(AU_X)
+#undef AU_X
+static_assert(int(YuvMatrix::Bt601) == 1 && int(YuvMatrix::Bt709) == 2, "abi.hpp AU_YUV_MATRICES: the codes are YuvMatrix's");
 constexpr const char* kAbiModes[] = {
 #define AU_X(name) #name,
     AU_MODES(AU_X)
@@ -221,6 +259,8 @@ std::string buildAbiJson() {
   appendObject(j, "pose", kAbiPose, sizeof(kAbiPose) / sizeof(AbiEntry));
   appendObject(j, "options", kAbiOptions, sizeof(kAbiOptions) / sizeof(AbiEntry));
   appendObject(j, "status", kAbiStatus, sizeof(kAbiStatus) / sizeof(AbiEntry));
+  appendObject(j, "yuvLayouts", kAbiYuvLayouts, sizeof(kAbiYuvLayouts) / sizeof(AbiEntry));
+  appendObject(j, "yuvMatrices", kAbiYuvMatrices, sizeof(kAbiYuvMatrices) / sizeof(AbiEntry));
   j += ",\"modes\":[";
   for (size_t i = 0; i < sizeof(kAbiModes) / sizeof(kAbiModes[0]); ++i) {
     j += i ? ",\"" : "\"";
@@ -272,7 +312,58 @@ uint8_t* au_tracker_frame_buffer(void* p, int w, int hgt, int channels) {
   if (!problem.empty()) return failNull<uint8_t>(h, std::move(problem));
   const size_t need = size_t(w) * size_t(hgt) * size_t(channels);
   if (h->frame.size() < need) h->frame.resize(need);
+  h->yuvPending = false;  // the caller writes a new frame here
   return h->frame.data();
+}
+
+// The RGBA frame the tracker holds, to read (a frame loaded as YUV converted whole first); null unless the
+// last frame loaded is w x h RGBA.
+const uint8_t* au_tracker_frame_rgba(void* p, int w, int hgt) {
+  auto* h = static_cast<Handle*>(p);
+  if (!h) return failNull<const uint8_t>(h, "au_tracker_frame_rgba: null tracker");
+  std::string problem = frameProblem(w, hgt, 4, int(h->frame.size()));
+  if (!problem.empty()) return failNull<const uint8_t>(h, std::move(problem));
+  ensureRgba(*h);
+  return h->frame.data();
+}
+
+// A buffer for one decoded video frame of w x h in a 4:2:0 layout (yuv_frame.hpp: yuvFrameBytes), owned by
+// the tracker and reused: the browser's VideoFrame.copyTo writes into it, then au_tracker_load_yuv.
+uint8_t* au_tracker_yuv_buffer(void* p, int w, int hgt) {
+  auto* h = static_cast<Handle*>(p);
+  if (!h) return failNull<uint8_t>(h, "au_tracker_yuv_buffer: null tracker");
+  std::string problem = frameProblem(w, hgt, 4, -1);
+  if (!problem.empty()) return failNull<uint8_t>(h, std::move(problem));
+  const size_t need = yuvFrameBytes(w, hgt);
+  if (h->yuv.size() < need) h->yuv.resize(need);
+  return h->yuv.data();
+}
+
+// Makes the frame in the YUV buffer (layout and matrix: abi.hpp AU_YUV_LAYOUTS, AU_YUV_MATRICES) the tracker's
+// RGBA frame, as if the caller had written it into the frame buffer: then process / track / acquire / crop with
+// channels 4. It is converted lazily, only where those read it (ensureRgba).
+int au_tracker_load_yuv(void* p, int w, int hgt, int layout, int matrix, int fullRange) {
+  auto* h = static_cast<Handle*>(p);
+  if (!h) return fail(h, kErrArgs, "au_tracker_load_yuv: null tracker");
+  std::string problem = frameProblem(w, hgt, 4, -1);
+  if (!problem.empty()) return fail(h, kErrSize, std::move(problem));
+  if (h->yuv.size() < yuvFrameBytes(w, hgt)) {
+    return fail(h, kErrSize, cat({"a ", str(w), "x", str(hgt), " YUV frame needs ", str(int(yuvFrameBytes(w, hgt))),
+                                  " bytes, but the YUV buffer holds ", str(int(h->yuv.size())), " (call au_tracker_yuv_buffer with this size first)"}));
+  }
+  const YuvFormat format{YuvLayout(layout), YuvMatrix(matrix), fullRange != 0};
+  if (!knownYuvFormat(format)) {
+    return fail(h, kErrArgs, cat({"unknown YUV layout ", str(layout), " or matrix ", str(matrix), " (abi.hpp AU_YUV_LAYOUTS, AU_YUV_MATRICES)"}));
+  }
+  const size_t need = size_t(w) * size_t(hgt) * 4;
+  if (h->frame.size() < need) h->frame.resize(need);
+  // Converted where it is read (ensureRgba), not here.
+  h->yuvFormat = format;
+  h->yuvWidth = w;
+  h->yuvHeight = hgt;
+  h->yuvDone = PixelRect{};
+  h->yuvPending = true;
+  return 0;
 }
 
 const float* au_tracker_result(void* p) {
@@ -422,6 +513,7 @@ uint8_t* au_tracker_crop(void* p, int w, int hgt, int channels, int size) {
   if (!problem.empty()) return failNull<uint8_t>(h, std::move(problem));
   h->crop.resize(size_t(size) * size * 3);
   const Shape68& lm = h->tracker.result().landmarks;
+  if (channels == 4) ensureRgba(*h, cropFootprint(lm, size));
   if (!cropFace(h->frame.data(), w, hgt, channels, lm, size, h->crop.data())) return failNull<uint8_t>(h, "the face crop failed: non-finite landmarks");
   return h->crop.data();
 }

@@ -149,6 +149,20 @@ void cropGray(const uint8_t* gray, int width, int height, const Similarity& s, i
 
 }  // namespace
 
+PixelRect cropFootprint(const Shape68& landmarks, int size) {
+  constexpr int kAll = 1 << 30;
+  for (const Point2& p : landmarks.p)
+    if (!std::isfinite(p.x) || !std::isfinite(p.y)) return PixelRect{-kAll, -kAll, kAll, kAll};
+  const Similarity s = faceCropTransform(landmarks, size);
+  float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+  for (const Point2 corner : {Point2{0, 0}, Point2{float(size - 1), 0}, Point2{0, float(size - 1)}, Point2{float(size - 1), float(size - 1)}}) {
+    const Point2 q = s.apply(corner);
+    x0 = std::fmin(x0, q.x), y0 = std::fmin(y0, q.y), x1 = std::fmax(x1, q.x), y1 = std::fmax(y1, q.y);
+  }
+  const auto clampInt = [](float v) { return int(std::fmax(-float(kAll), std::fmin(float(kAll), v))); };
+  return PixelRect{clampInt(std::floor(x0)) - 1, clampInt(std::floor(y0)) - 1, clampInt(std::ceil(x1)) + 2, clampInt(std::ceil(y1)) + 2};
+}
+
 bool cropFace(const uint8_t* pixels, int width, int height, int channels, const Shape68& landmarks, int size,
               uint8_t* outRgb) {
   if (!pixels || !outRgb || width < 1 || height < 1 || (channels != 1 && channels != 4)) return false;

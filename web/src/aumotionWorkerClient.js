@@ -21,6 +21,22 @@ import { AumotionError, fromErrorData } from './aumotionError.js';
  * @typedef {{ crossOriginIsolated: boolean, auThreads: number, inWorker: boolean }} WorkerInfo
  */
 
+const isVideoFrame = (x) => typeof VideoFrame !== 'undefined' && x instanceof VideoFrame;
+
+// A <video>'s current frame as a VideoFrame where the browser has them: it stays in the decoder's or the
+// camera's own format (I420, NV12), which the core converts cheaply (faceTracker.js loadVideoFrame), where
+// an ImageBitmap is converted to RGBA first. Anything else, or a video without a frame yet, as an ImageBitmap.
+async function capture(source, timeMs) {
+  if (typeof VideoFrame !== 'undefined' && typeof HTMLVideoElement !== 'undefined' && source instanceof HTMLVideoElement) {
+    try {
+      return new VideoFrame(source, { timestamp: Math.round(timeMs * 1000) });
+    } catch {
+      // no current frame (not yet loaded) or not readable: createImageBitmap gives the error users know
+    }
+  }
+  return createImageBitmap(source);
+}
+
 export class AumotionWorker {
   constructor(worker) {
     this._worker = worker;
@@ -61,14 +77,15 @@ export class AumotionWorker {
 
   /**
    * Processes one camera/video frame. `source`: an ImageBitmap or VideoFrame (transferred: it is
-   * closed for the caller) or a <video>/<canvas>/<img> (captured to an ImageBitmap first).
+   * closed for the caller) or a <video>/<canvas>/<img> (captured first: a <video> as a VideoFrame, which
+   * the core reads in the camera's own pixel format, the rest as an ImageBitmap).
    * @param {ImageBitmap|VideoFrame|ImageBitmapSource} source
    * @param {number} timeMs
    * @returns {Promise<import('./aumotionFrame.js').AumotionFrame>} a copy (yours to keep)
    */
   async process(source, timeMs) {
     if (this.videoRunning) throw new AumotionError('BUSY', 'a video is being processed; live frames wait until it finishes');
-    const image = source instanceof ImageBitmap || (typeof VideoFrame !== 'undefined' && source instanceof VideoFrame) ? source : await createImageBitmap(source);
+    const image = source instanceof ImageBitmap || isVideoFrame(source) ? source : await capture(source, timeMs);
     this.busy = true;
     try {
       return await this._call('frame', { image, time: timeMs }, [image]).promise;

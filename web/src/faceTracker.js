@@ -16,6 +16,17 @@ import { AumotionError } from './aumotionError.js';
 /** The largest frame side the core takes, pixels (the core's `maxFrameSide`, which the tracker checks against). */
 export const MAX_FRAME_SIDE = 8192;
 
+// VideoColorSpace.matrix -> the core's name (abi.hpp AU_YUV_MATRICES): BT.601 goes by two names.
+const YUV_MATRIX_OF = { smpte170m: 'bt601', bt470bg: 'bt601', bt709: 'bt709' };
+
+/** The tight plane layout of a w x h 4:2:0 frame (yuv_frame.hpp), as VideoFrame.copyTo's `layout` option. */
+function yuvPlanes(format, width, height) {
+  const cw = (width + 1) >> 1, ch = (height + 1) >> 1, luma = width * height;
+  const layout = format === 'NV12' ? [{ offset: 0, stride: width }, { offset: luma, stride: 2 * cw }]
+    : [{ offset: 0, stride: width }, { offset: luma, stride: cw }, { offset: luma + cw * ch, stride: cw }];
+  return { layout, bytes: luma + 2 * cw * ch };
+}
+
 // The AumotionError code of each of the core's return codes (abi.hpp AU_ERRORS, by name).
 const STATUS_CODES = { args: 'BAD_ARGUMENT', size: 'BAD_ARGUMENT', model: 'MODEL', notReady: 'INTERNAL' };
 
@@ -115,7 +126,7 @@ export class FaceTracker {
   acquire(pixels, width, height, detections, timeMs = 0) {
     if (!Array.isArray(detections)) throw new AumotionError('BAD_ARGUMENT', 'acquire needs an array of { box, roll } detections');
     const n = Math.min(64, detections.length);
-    const channels = pixels == null && this._lastWidth === width && this._lastHeight === height ? this._lastChannels : this._upload(pixels, width, height);
+    const channels = this._upload(pixels, width, height);
     const core = this._core, ptr = n ? core._malloc(n * 5 * 4) : 0;
     if (n && !ptr) throw new AumotionError('OUT_OF_MEMORY', 'out of WebAssembly memory');
     try {
@@ -183,8 +194,15 @@ export class FaceTracker {
     if (!this._h) throw new AumotionError('DISPOSED', 'the tracker was disposed');
   }
 
+  // The frame for a core call: `pixels` copied into the core's frame buffer, or null for the frame
+  // already there (the last upload, or loadVideoFrame) when it has this size. Returns its channels.
   _upload(pixels, width, height) {
     this._live();
+    if (pixels == null) {
+      const channels = this.loadedChannels(width, height);
+      if (channels) return channels;
+      throw new AumotionError('BAD_ARGUMENT', `no ${width}x${height} frame is loaded (pass its pixels)`);
+    }
     const data = pixels?.data instanceof Uint8ClampedArray ? pixels.data : pixels;
     if (!(data instanceof Uint8Array || data instanceof Uint8ClampedArray)) throw new AumotionError('BAD_ARGUMENT', 'pixels must be a Uint8Array, Uint8ClampedArray or ImageData');
     const max = this._abi.maxFrameSide;
@@ -196,10 +214,74 @@ export class FaceTracker {
     const ptr = this._core._au_tracker_frame_buffer(this._h, width, height, channels);
     if (!ptr) throw new AumotionError('OUT_OF_MEMORY', `cannot allocate the frame buffer for ${width}x${height}: ${this._error() || 'out of WebAssembly memory'}`);
     this._core.HEAPU8.set(data, ptr); // HEAPU8 is re-read: memory may have grown
+    this._loaded(width, height, channels);
+    return channels;
+  }
+
+  /** Channels (4 RGBA, 1 gray) of the frame the core holds if it is `width` x `height`, else 0. */
+  loadedChannels(width, height) {
+    return this._lastWidth === width && this._lastHeight === height ? this._lastChannels : 0;
+  }
+
+  _loaded(width, height, channels) {
     this._lastWidth = width;
     this._lastHeight = height;
     this._lastChannels = channels;
-    return channels;
+  }
+
+  /**
+   * Loads a decoded video frame (a WebCodecs VideoFrame, or a mediabunny VideoSample) of `width` x `height`
+   * into the core in the decoder's own 4:2:0 layout, which the core converts to RGBA (wasm/src/yuv_frame.hpp):
+   * in headless Chromium copying a 640x480 frame as RGBA costs ~2.7 ms, as I420 ~0.2 ms, and the core converts
+   * only the pixels it reads (while tracking, the region around the face). Then call
+   * track(), process() or acquire() with `pixels` null. Resolves false and loads nothing for a frame the
+   * core does not convert (another pixel format or colour matrix, rotated, flipped, or another size):
+   * read its RGBA instead (pixelReader.js).
+   * @returns {Promise<boolean>}
+   */
+  async loadVideoFrame(frame, width, height) {
+    this._live();
+    const layout = this._abi.yuvLayouts[frame?.format];
+    const matrix = this._abi.yuvMatrices[YUV_MATRIX_OF[frame?.colorSpace?.matrix]];
+    const rect = frame?.visibleRect;
+    if (!layout || !matrix || frame.rotation || frame.flip || typeof frame.copyTo !== 'function') return false;
+    if (rect && (rect.width !== width || rect.height !== height)) return false;
+    const planes = this._yuvPlanes(frame.format, width, height);
+    if (frame.allocationSize(planes.options) !== planes.bytes) return false;
+    const core = this._core, ptr = core._au_tracker_yuv_buffer(this._h, width, height);
+    if (!ptr) throw new AumotionError('OUT_OF_MEMORY', `cannot allocate the video frame buffer for ${width}x${height}: ${this._error() || 'out of WebAssembly memory'}`);
+    // copyTo writes straight into WebAssembly memory (the view re-made when memory has grown or the buffer
+    // moved). Nothing else runs on this core until it resolves: the pipeline awaits each frame.
+    if (planes.view?.buffer !== core.HEAPU8.buffer || planes.view.byteOffset !== ptr) planes.view = core.HEAPU8.subarray(ptr, ptr + planes.bytes);
+    await frame.copyTo(planes.view, planes.options);
+    const rc = core._au_tracker_load_yuv(this._h, width, height, layout, matrix, frame.colorSpace.fullRange ? 1 : 0);
+    if (rc < 0) throw this._fail(rc, this._error());
+    this._loaded(width, height, 4);
+    return true;
+  }
+
+  // The copyTo layout of a frame of this format and size, kept between frames (no per-frame allocation).
+  _yuvPlanes(format, width, height) {
+    const p = this._planes;
+    if (p?.format === format && p.width === width && p.height === height) return p;
+    const { layout, bytes } = yuvPlanes(format, width, height);
+    this._planes = { format, width, height, bytes, options: { layout }, view: null };
+    return this._planes;
+  }
+
+  /**
+   * A copy of the RGBA frame the core holds (what the last upload or loadVideoFrame left there), in a
+   * buffer reused between calls: for the face detector, which reads pixels from JavaScript.
+   * @returns {Uint8Array}
+   */
+  loadedRgba(width, height) {
+    if (this._upload(null, width, height) !== 4) throw new AumotionError('BAD_ARGUMENT', 'the loaded frame is gray, not RGBA');
+    const bytes = width * height * 4, core = this._core;
+    const ptr = core._au_tracker_frame_rgba(this._h, width, height); // (a frame loaded as YUV: converted whole first)
+    if (!ptr) throw this._fail(-1, this._error());
+    if (this._rgbaCopy?.length !== bytes) this._rgbaCopy = new Uint8Array(bytes);
+    this._rgbaCopy.set(core.HEAPU8.subarray(ptr, ptr + bytes));
+    return this._rgbaCopy;
   }
 
   // Copies the core's result into the reused frame. Allocates nothing: no subarray views, the

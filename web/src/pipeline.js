@@ -9,6 +9,7 @@ import { createFaceTracker } from './faceTracker.js';
 import { createAuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
 import { createFaceDetector, acquireStarts, refinedStarts, mirroredStart, mirrorFrame, ACQUIRE_MIN_SCORE, ZOOM_OUT, CONFIDENT_FIT } from './faceDetector.js';
 import { AuSmoother } from './auFilter.js';
+import { PixelReader } from './pixelReader.js';
 
 /**
  * Options of createAumotion().
@@ -44,7 +45,8 @@ export class Aumotion {
 
   /**
    * Processes one frame: the tracker's frame object with `aus` (or null) and `ms` filled in.
-   * @param {Uint8Array|Uint8ClampedArray|ImageData} pixels RGBA (width*height*4) or gray (width*height) bytes
+   * @param {Uint8Array|Uint8ClampedArray|ImageData|null} pixels RGBA (width*height*4) or gray (width*height) bytes;
+   *   null: the frame the tracker already holds (processVideoFrame)
    * @param {number} width
    * @param {number} height
    * @param {number} [timeMs] the frame's timestamp (ms; the AU filter needs increasing times)
@@ -54,13 +56,14 @@ export class Aumotion {
     const t0 = performance.now();
     const data = pixels?.data instanceof Uint8ClampedArray ? pixels.data : pixels;
     let frame, detectMs = 0;
-    if (this.detector && data?.length === width * height * 4) {
+    if (this.detector && (data == null ? this.tracker.loadedChannels(width, height) === 4 : data.length === width * height * 4)) {
       // Track; when nothing is tracked (first frame, after a loss) one detection, then acquire
       // from its boxes on this same frame and keep tracking.
-      frame = this.tracker.track(pixels, width, height, timeMs);
+      frame = this.tracker.track(data, width, height, timeMs);
       if (!frame.face) {
         const td = performance.now();
-        frame = await this._findFace(frame, data, width, height, timeMs);
+        // (a frame loaded by loadVideoFrame is only in the core: the detector reads a copy)
+        frame = await this._findFace(frame, data ?? this.tracker.loadedRgba(width, height), width, height, timeMs);
         detectMs = performance.now() - td;
       }
     } else {
@@ -79,6 +82,18 @@ export class Aumotion {
     frame.ms.detect = detectMs;
     frame.ms.au = performance.now() - t1;
     return frame;
+  }
+
+  /**
+   * process() for a decoded video frame (a WebCodecs VideoFrame or a mediabunny VideoSample; the caller
+   * closes it): the core reads it in the decoder's own layout where it can (faceTracker.js loadVideoFrame),
+   * else its RGBA bytes are read (pixelReader.js). The same frame object as process().
+   */
+  async processVideoFrame(videoFrame, width, height, timeMs = 0) {
+    if (await this.tracker.loadVideoFrame(videoFrame, width, height)) return this.process(null, width, height, timeMs);
+    this._reader ??= new PixelReader();
+    const pixels = await this._reader.readFrame(videoFrame, width, height);
+    return this.process(pixels.data, width, height, timeMs);
   }
 
   // The detector's two passes (faceDetector.js ZOOM_OUT): the plain one, and the zoomed-out one for a

@@ -3,7 +3,8 @@
 // Messages are { id, type, ... } requests and { id, ok, result | error } replies, plus
 // { type: 'progress' } events while a video runs.
 //
-// Frames arrive as transferred ImageBitmap/VideoFrame (never copied) and are read back to RGBA here.
+// Frames arrive as transferred ImageBitmap/VideoFrame (never copied): a VideoFrame goes to the core in its
+// own 4:2:0 layout where it can (faceTracker.js loadVideoFrame), anything else is read back to RGBA here.
 // A dropped video is demuxed and decoded here too (mediabunny + WebCodecs), every frame, and kept as
 // a compact TrackRecording; downloads are built here from it, so big data never crosses threads twice.
 import { createAumotion } from '../pipeline.js';
@@ -35,8 +36,10 @@ export function createPipelineHost(post) {
     async frame({ image, time }) {
       try {
         const w = image.displayWidth ?? image.width, h = image.displayHeight ?? image.height;
-        const pixels = reader.read(image, w, h);
-        const frame = await pipeline.process(pixels.data, w, h, time);
+        // A VideoFrame goes to the core in its own pixel format where it can (processVideoFrame); an
+        // ImageBitmap is drawn and read back.
+        const frame = typeof image.copyTo === 'function' ? await pipeline.processVideoFrame(image, w, h, time)
+          : await pipeline.process(reader.read(image, w, h).data, w, h, time);
         if (take) keepInTake(frame, w, h);
         return copyFrame(frame);
       } finally {
@@ -83,8 +86,7 @@ export function createPipelineHost(post) {
         for await (const { sample, index, time } of video.frames()) {
           try {
             if (cancelled.has(id)) break;
-            const pixels = await reader.readFrame(sample, video.width, video.height);
-            const frame = await pipeline.process(pixels.data, video.width, video.height, time);
+            const frame = await pipeline.processVideoFrame(sample, video.width, video.height, time);
             rec.push(frame);
             if (postFrames) post({ type: 'frame', id, frame: copyFrame(frame) });
             else if (performance.now() - lastPost > 100) latest = copyFrame(frame);
