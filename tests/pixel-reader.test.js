@@ -60,7 +60,8 @@ window.compare = async (url) => {
 window.ready = true;
 </script></body></html>`;
 
-test('readFrame (copyTo RGBA) gives the bytes a canvas draw + getImageData gives', { skip: SKIP_CHROMIUM || SKIP_SHARED }, async () => {
+/** `window[fn]('/clip.mp4')` on the test page in headless Chromium; page errors fail the test. */
+async function onPage(fn) {
   const server = await serveRepo({
     '/pixel-reader.html': { body: Buffer.from(PAGE), type: 'text/html' },
     '/clip.mp4': readFileSync(join(SHARED, 'videos', 'fomm_demo_old--00.mp4')),
@@ -72,43 +73,32 @@ test('readFrame (copyTo RGBA) gives the bytes a canvas draw + getImageData gives
     page.on('pageerror', (e) => errors.push(e.message));
     await page.goto(server.url('/pixel-reader.html'));
     await page.waitForFunction(() => window.ready === true);
-    const r = await page.evaluate(() => window.compare('/clip.mp4'));
+    const result = await page.evaluate((name) => window[name]('/clip.mp4'), fn);
     assert.deepEqual(errors, []);
-    assert.ok(r.frames.length >= 3, `${r.frames.length} frames compared`);
-    for (const f of r.frames) {
-      assert.equal(f.length, r.width * r.height * 4);
-      assert.ok(f.copied, 'the frame went through copyTo, not the canvas fallback');
-      assert.equal(f.differ, 0, `${f.differ} of ${f.length} bytes differ between copyTo and the canvas`);
-    }
+    return result;
   } finally {
     await browser.close();
     server.close();
   }
+}
+
+test('readFrame (copyTo RGBA) gives the bytes a canvas draw + getImageData gives', { skip: SKIP_CHROMIUM || SKIP_SHARED }, async () => {
+  const r = await onPage('compare');
+  assert.ok(r.frames.length >= 3, `${r.frames.length} frames compared`);
+  for (const f of r.frames) {
+    assert.equal(f.length, r.width * r.height * 4);
+    assert.ok(f.copied, 'the frame went through copyTo, not the canvas fallback');
+    assert.equal(f.differ, 0, `${f.differ} of ${f.length} bytes differ between copyTo and the canvas`);
+  }
 });
 
 test('loadVideoFrame (the decoder\'s I420 into the core) gives the browser\'s RGBA within rounding, and the pipeline sees the same face', { skip: SKIP_CHROMIUM || SKIP_SHARED }, async () => {
-  const server = await serveRepo({
-    '/pixel-reader.html': { body: Buffer.from(PAGE), type: 'text/html' },
-    '/clip.mp4': readFileSync(join(SHARED, 'videos', 'fomm_demo_old--00.mp4')),
-  });
-  const browser = await launchChromium();
-  try {
-    const page = await browser.newPage();
-    const errors = [];
-    page.on('pageerror', (e) => errors.push(e.message));
-    await page.goto(server.url('/pixel-reader.html'));
-    await page.waitForFunction(() => window.ready === true);
-    const frames = await page.evaluate(() => window.compareYuv('/clip.mp4'));
-    assert.deepEqual(errors, []);
-    assert.ok(frames.length >= 10, `${frames.length} frames`);
-    for (const [i, f] of frames.entries()) {
-      assert.ok(f.loaded, `frame ${i} (${f.format}, ${f.matrix}) went to the core as YUV`);
-      assert.ok(f.meanDiff < 0.5 && f.maxDiff <= 6, `frame ${i}: RGBA off the browser's by ${f.meanDiff.toFixed(3)} on average, ${f.maxDiff} at most`);
-      assert.deepEqual(f.faces, [true, true], `frame ${i}: the face is tracked both ways`);
-      assert.ok(f.lm < 1.5 && f.au < 0.05, `frame ${i}: landmarks ${f.lm.toFixed(3)} px, AUs ${f.au.toFixed(4)} apart`);
-    }
-  } finally {
-    await browser.close();
-    server.close();
+  const frames = await onPage('compareYuv');
+  assert.ok(frames.length >= 10, `${frames.length} frames`);
+  for (const [i, f] of frames.entries()) {
+    assert.ok(f.loaded, `frame ${i} (${f.format}, ${f.matrix}) went to the core as YUV`);
+    assert.ok(f.meanDiff < 0.5 && f.maxDiff <= 6, `frame ${i}: RGBA off the browser's by ${f.meanDiff.toFixed(3)} on average, ${f.maxDiff} at most`);
+    assert.deepEqual(f.faces, [true, true], `frame ${i}: the face is tracked both ways`);
+    assert.ok(f.lm < 1.5 && f.au < 0.05, `frame ${i}: landmarks ${f.lm.toFixed(3)} px, AUs ${f.au.toFixed(4)} apart`);
   }
 });
