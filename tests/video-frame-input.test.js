@@ -153,7 +153,7 @@ test('loadVideoFrame: a face tracked from the loaded frame (converted only where
   assert.ok(worst < 2, `landmarks within ${worst.toFixed(2)} px of the RGBA original's (4:2:0 chroma, rounding)`);
 });
 
-test('loadVideoFrame refuses what the core does not convert (false), and the loaded frame stays', async () => {
+test('loadVideoFrame refuses what the core does not convert (false) and a frame size out of range (BAD_ARGUMENT), and the loaded frame stays', async () => {
   const planes = randomPlanes(16, 8, 3), good = await loaded(frameOf(planes), 16, 8);
   const refused = [
     ['another pixel format', frameOf(planes, { format: 'RGBX' })],
@@ -171,6 +171,10 @@ test('loadVideoFrame refuses what the core does not convert (false), and the loa
     assert.deepEqual(tracker.loadedRgba(16, 8), good, `${what}: the loaded frame is unchanged`);
   }
   assert.throws(() => tracker.process(null, 32, 8), (e) => e.code === 'BAD_ARGUMENT' && /no 32x8 frame is loaded/.test(e.message));
+  const huge = randomPlanes(9000, 2, 5);
+  await assert.rejects(tracker.loadVideoFrame(frameOf(huge), 9000, 2), (e) => e.code === 'BAD_ARGUMENT' && /^frame size 9000x2 is not between 1x1 and 8192x8192$/.test(e.message));
+  await assert.rejects(tracker.loadVideoFrame(frameOf(planes), 16.5, 8), (e) => e.code === 'BAD_ARGUMENT' && /frame size 16.5x8/.test(e.message));
+  assert.deepEqual(tracker.loadedRgba(16, 8), good, 'a frame size out of range: an error, and the loaded frame is unchanged');
 });
 
 test('the C API: au_tracker_load_yuv without a buffer of that size, or with unknown codes, fails with its reason', () => {

@@ -205,10 +205,7 @@ export class FaceTracker {
     }
     const data = pixels?.data instanceof Uint8ClampedArray ? pixels.data : pixels;
     if (!(data instanceof Uint8Array || data instanceof Uint8ClampedArray)) throw new AumotionError('BAD_ARGUMENT', 'pixels must be a Uint8Array, Uint8ClampedArray or ImageData');
-    const max = this._abi.maxFrameSide;
-    if (!Number.isInteger(width) || !Number.isInteger(height) || width < 1 || height < 1 || width > max || height > max) {
-      throw new AumotionError('BAD_ARGUMENT', `frame size ${width}x${height} is not between 1x1 and ${max}x${max}`);
-    }
+    this._checkSize(width, height);
     const channels = data.length === width * height * 4 ? 4 : data.length === width * height ? 1 : 0;
     if (!channels) throw new AumotionError('BAD_ARGUMENT', `${data.length} bytes is neither RGBA nor gray for ${width}x${height}`);
     const ptr = this._core._au_tracker_frame_buffer(this._h, width, height, channels);
@@ -216,6 +213,13 @@ export class FaceTracker {
     this._core.HEAPU8.set(data, ptr); // HEAPU8 is re-read: memory may have grown
     this._loaded(width, height, channels);
     return channels;
+  }
+
+  _checkSize(width, height) {
+    const max = this._abi.maxFrameSide;
+    if (!Number.isInteger(width) || !Number.isInteger(height) || width < 1 || height < 1 || width > max || height > max) {
+      throw new AumotionError('BAD_ARGUMENT', `frame size ${width}x${height} is not between 1x1 and ${max}x${max}`);
+    }
   }
 
   /** Channels (4 RGBA, 1 gray) of the frame the core holds if it is `width` x `height`, else 0. */
@@ -236,11 +240,12 @@ export class FaceTracker {
    * only the pixels it reads (while tracking, the region around the face). Then call
    * track(), process() or acquire() with `pixels` null. Resolves false and loads nothing for a frame the
    * core does not convert (another pixel format or colour matrix, rotated, flipped, or another size):
-   * read its RGBA instead (pixelReader.js).
+   * read its RGBA instead (pixelReader.js). A frame size out of range is a BAD_ARGUMENT error, as for pixels.
    * @returns {Promise<boolean>}
    */
   async loadVideoFrame(frame, width, height) {
     this._live();
+    this._checkSize(width, height);
     const layout = this._abi.yuvLayouts[frame?.format];
     const matrix = this._abi.yuvMatrices[YUV_MATRIX_OF[frame?.colorSpace?.matrix]];
     const rect = frame?.visibleRect;

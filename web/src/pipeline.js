@@ -85,9 +85,10 @@ export class Aumotion {
   }
 
   /**
-   * process() for a decoded video frame (a WebCodecs VideoFrame or a mediabunny VideoSample; the caller
-   * closes it): the core reads it in the decoder's own layout where it can (faceTracker.js loadVideoFrame),
-   * else its RGBA bytes are read (pixelReader.js). The same frame object as process().
+   * process() for a decoded video frame (a WebCodecs VideoFrame or a mediabunny VideoSample) or anything
+   * else a canvas draws (an ImageBitmap); the caller closes it. The core reads a video frame in the
+   * decoder's own layout where it can (faceTracker.js loadVideoFrame); otherwise its RGBA bytes are read
+   * (pixelReader.js readFrame: copyTo, else the canvas). The same frame object as process().
    */
   async processVideoFrame(videoFrame, width, height, timeMs = 0) {
     if (await this.tracker.loadVideoFrame(videoFrame, width, height)) return this.process(null, width, height, timeMs);

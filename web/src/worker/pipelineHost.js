@@ -4,11 +4,11 @@
 // { type: 'progress' } events while a video runs.
 //
 // Frames arrive as transferred ImageBitmap/VideoFrame (never copied): a VideoFrame goes to the core in its
-// own 4:2:0 layout where it can (faceTracker.js loadVideoFrame), anything else is read back to RGBA here.
+// own 4:2:0 layout where it can (faceTracker.js loadVideoFrame), anything else is read back to RGBA
+// (pipeline.js processVideoFrame).
 // A dropped video is demuxed and decoded here too (mediabunny + WebCodecs), every frame, and kept as
 // a compact TrackRecording; downloads are built here from it, so big data never crosses threads twice.
 import { createAumotion } from '../pipeline.js';
-import { PixelReader } from '../pixelReader.js';
 import { MAX_TAKE_FRAMES, TrackRecording } from '../trackRecording.js';
 import { openVideoFile } from '../videoFileSource.js';
 import { exportAnimationGlb } from '../animationExporter.js';
@@ -21,7 +21,6 @@ import { AumotionError, toErrorData } from '../aumotionError.js';
 /** @param {(message: object, transfer?: Transferable[]) => void} post */
 export function createPipelineHost(post) {
   let pipeline = null;
-  const reader = new PixelReader();
   let recording = null; // the last finished video or take: what download() makes files of
   let take = null; // the live take being recorded: { rec, firstTime, started }
   const cancelled = new Set();
@@ -36,10 +35,8 @@ export function createPipelineHost(post) {
     async frame({ image, time }) {
       try {
         const w = image.displayWidth ?? image.width, h = image.displayHeight ?? image.height;
-        // A VideoFrame goes to the core in its own pixel format where it can (processVideoFrame); an
-        // ImageBitmap is drawn and read back.
-        const frame = typeof image.copyTo === 'function' ? await pipeline.processVideoFrame(image, w, h, time)
-          : await pipeline.process(reader.read(image, w, h).data, w, h, time);
+        // A VideoFrame goes to the core in its own pixel format where it can; an ImageBitmap is read back.
+        const frame = await pipeline.processVideoFrame(image, w, h, time);
         if (take) keepInTake(frame, w, h);
         return copyFrame(frame);
       } finally {
