@@ -78,6 +78,33 @@ class AuNet(nn.Module):
         return torch.sigmoid(self.logits(x))
 
 
+class GradientReversal(torch.autograd.Function):
+    """Identity forward; the gradient times -scale backward (Ganin & Lempitsky 2015)."""
+
+    @staticmethod
+    def forward(ctx, x, scale):
+        ctx.scale = scale
+        return x.view_as(x)
+
+    @staticmethod
+    def backward(ctx, grad):
+        return -ctx.scale * grad, None
+
+
+class DomainHead(nn.Module):
+    """Training only (--domain-weight): tells a synthetic crop's features from a real one's through a
+    gradient reversal, so the shared features stop carrying which domain a face comes from. Without it
+    the net can meet both sources on the dead AUs by telling the domains apart: exact labels on the
+    renders, the teacher's 0 on real faces (models/au/DATASET.md). Not exported."""
+
+    def __init__(self, features):
+        super().__init__()
+        self.net = nn.Sequential(nn.Flatten(), nn.Linear(features, 64), nn.ReLU(inplace=True), nn.Linear(64, 1))
+
+    def forward(self, feats, scale):
+        return self.net(GradientReversal.apply(feats, scale))[:, 0]
+
+
 def augment(x, y, gen):
     """Run-time-like perturbations on a batch of 128 px crops (N,3,128,128 float 0..1) -> 96 px."""
     n = x.shape[0]
@@ -204,6 +231,8 @@ def main():
                     help="loss on the synthetic faces' exact labels. mse: the paper's. bce: cross-entropy on the logits, "
                          "whose gradient (p - y) does not vanish where the sigmoid saturates: under squared error a rare "
                          "AU the net holds at ~0.01 gets 1/50 of the pull on its positives, and stays dead")
+    ap.add_argument("--domain-weight", type=float, default=0.0,
+                    help="weight of the domain-adversarial loss (DomainHead; 0: none, as shipped), ramped in from 0 over the run")
     ap.add_argument("--batch", type=int, default=128)
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--width", type=float, default=1.0)
@@ -245,7 +274,9 @@ def main():
     if len(channels) != 5 or min(channels) < 1:
         raise SystemExit(f"--channels needs 5 positive counts, got {args.channels}")
     model = AuNet(args.width, channels)
-    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+    domain = DomainHead(model.head[-1].in_features) if args.domain_weight > 0 else None
+    params = list(model.parameters()) + (list(domain.parameters()) if domain else [])
+    opt = torch.optim.AdamW(params, lr=args.lr, weight_decay=1e-4)
     steps = args.epochs * math.ceil(len(tr) / n_real)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=steps, pct_start=0.15)
     vcrops, vlabels = crops[va], labels[va]
@@ -253,7 +284,7 @@ def main():
         model.train()
         order = tr[torch.randperm(len(tr), generator=gen).numpy()]
         synth_order = torch.randint(len(synth["labels"]), (len(order) // n_real + 1, n_synth), generator=gen).numpy()
-        total, te = 0.0, time.time()
+        total, domain_total, te = 0.0, 0.0, time.time()
         for b, i in enumerate(range(0, len(order), n_real)):
             idx = np.sort(order[i:i + n_real])
             sidx = np.sort(synth_order[b])
@@ -262,7 +293,8 @@ def main():
             x, y = augment(x, y, gen)
             # after augment: a flip swaps the Left/Right labels, and the weights follow the labels
             ws = args.synth_weight * torch.where(y[len(idx):] > 0, args.synth_positive_weight, 1.0)
-            logits = model.logits(x)
+            feats = model.features(x)
+            logits = model.head(feats)
             if args.synth_loss == "mse":
                 w = torch.cat([teacher_w.expand(len(idx), -1), ws])
                 loss = (((torch.sigmoid(logits) - y) ** 2) * w).sum(1).mean()
@@ -271,6 +303,15 @@ def main():
                 real = ((torch.sigmoid(logits[:n]) - y[:n]) ** 2) * teacher_w
                 synthetic = F.binary_cross_entropy_with_logits(logits[n:], y[n:], reduction="none") * ws
                 loss = torch.cat([real, synthetic]).sum(1).mean()
+            if domain is not None:
+                # the usual schedule: the reversal's scale grows from 0 as the AU heads form
+                p = (epoch + b * n_real / len(order)) / args.epochs
+                scale = args.domain_weight * (2 / (1 + math.exp(-10 * p)) - 1)
+                is_synth = torch.cat([torch.zeros(len(idx)), torch.ones(len(sidx))])
+                # the head learns at full rate, the features get -scale times its gradient
+                dloss = F.binary_cross_entropy_with_logits(domain(feats, scale), is_synth)
+                domain_total += float(dloss.detach()) * len(idx)
+                loss = loss + dloss
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -283,14 +324,15 @@ def main():
         synth_loss = synthetic_loss(model, synth_val)
         print(f"epoch {epoch}: train weighted loss {total / len(order):.4f}  val loss {m['loss_sum_sq']:.4f} "
               f"(teacher-measured AUs {teacher_loss:.4f}, baseline {m['baseline_train_mean_loss']:.4f})  "
-              f"synthetic val {synth_loss:.4f}  {time.time() - te:.0f}s", flush=True)
+              f"synthetic val {synth_loss:.4f}" + (f"  domain loss {domain_total / len(order):.3f} (chance 0.693)" if domain else "") +
+              f"  {time.time() - te:.0f}s", flush=True)
     # the last epoch ships (one-cycle schedule): no choice made on the validation sets, whose
     # synthetic ramps are the model card's held-out one-AU test
     export_onnx(model, args.out)
     out = {"validation": m, "validation_by_source": by_source(model, data, va, train_mean),
            "label_sources": label_sources(args.dead_weight),
            "synthetic_train_samples": int(len(synth["labels"])), **render_mix(), "synth_fraction": args.synth_fraction,
-           "dead_weight": args.dead_weight, "synth_weight": args.synth_weight,
+           "dead_weight": args.dead_weight, "synth_weight": args.synth_weight, "domain_weight": args.domain_weight,
            "synth_positive_weight": args.synth_positive_weight, "synth_loss": args.synth_loss,
            "jitter_sum_abs_delta_per_frame": jitter(model, data, va),
            "input": [3, INPUT, INPUT], "channels": list(channels), "width": args.width, "epochs": args.epochs, "train_samples": int(len(tr)),
