@@ -84,7 +84,7 @@ static inline float fastAtan2(float y, float x) {
 #if defined(__wasm_simd128__) && !defined(AUMOTION_SCALAR)
 // Four bilinear samples at once (all inside the image): the same IEEE operations per lane as
 // sampleBilinearInside, so the samples are bit-identical to the scalar path's. WASM has no
-// gather, so the four 2x2 neighbourhoods are read as 16-bit pairs, one lane at a time.
+// gather, so the four 2x2 neighbourhoods are read as 16-bit pairs straight into their lanes.
 static inline void sampleFourInside(const GrayView& img, const float* xs, const float* ys, float* dst) {
   const v128_t x = wasm_v128_load(xs), y = wasm_v128_load(ys);
   const v128_t xi = wasm_i32x4_trunc_sat_f32x4(x), yi = wasm_i32x4_trunc_sat_f32x4(y);
@@ -93,15 +93,21 @@ static inline void sampleFourInside(const GrayView& img, const float* xs, const 
   const v128_t off = wasm_i32x4_add(wasm_i32x4_mul(yi, wasm_i32x4_splat(img.stride)), xi);
   const uint8_t* base = img.data;
   const size_t stride = size_t(img.stride);
-  uint16_t t[4], b[4];
-  const int o[4] = {wasm_i32x4_extract_lane(off, 0), wasm_i32x4_extract_lane(off, 1), wasm_i32x4_extract_lane(off, 2),
-                    wasm_i32x4_extract_lane(off, 3)};
-  for (int l = 0; l < 4; ++l) {
-    std::memcpy(&t[l], base + o[l], 2);
-    std::memcpy(&b[l], base + o[l] + stride, 2);
-  }
-  const v128_t top16 = wasm_u32x4_extend_low_u16x8(wasm_v128_load64_zero(t));
-  const v128_t bot16 = wasm_u32x4_extend_low_u16x8(wasm_v128_load64_zero(b));
+  const uint8_t* p0 = base + wasm_i32x4_extract_lane(off, 0);
+  const uint8_t* p1 = base + wasm_i32x4_extract_lane(off, 1);
+  const uint8_t* p2 = base + wasm_i32x4_extract_lane(off, 2);
+  const uint8_t* p3 = base + wasm_i32x4_extract_lane(off, 3);
+  v128_t top16 = wasm_i32x4_splat(0), bot16 = top16;
+  top16 = wasm_v128_load16_lane(p0, top16, 0);
+  top16 = wasm_v128_load16_lane(p1, top16, 1);
+  top16 = wasm_v128_load16_lane(p2, top16, 2);
+  top16 = wasm_v128_load16_lane(p3, top16, 3);
+  bot16 = wasm_v128_load16_lane(p0 + stride, bot16, 0);
+  bot16 = wasm_v128_load16_lane(p1 + stride, bot16, 1);
+  bot16 = wasm_v128_load16_lane(p2 + stride, bot16, 2);
+  bot16 = wasm_v128_load16_lane(p3 + stride, bot16, 3);
+  top16 = wasm_u32x4_extend_low_u16x8(top16);
+  bot16 = wasm_u32x4_extend_low_u16x8(bot16);
   const v128_t lo = wasm_i32x4_splat(255);
   const v128_t p00 = wasm_f32x4_convert_i32x4(wasm_v128_and(top16, lo));
   const v128_t p01 = wasm_f32x4_convert_i32x4(wasm_u32x4_shr(top16, 8));

@@ -18,7 +18,7 @@ void IntRegression::assign(const int8_t* q, const float* rowScale, const float* 
   pairs_.assign(std::size_t(pairs) * kPad_ * 2, 0);
   for (int r = 0; r < k; ++r)
     for (int p = 0; p < pairs; ++p) {
-      int16_t* dst = pairs_.data() + (std::size_t(r / kChunk) * pairs + p) * 2 * kChunk + 2 * (r % kChunk);
+      int8_t* dst = pairs_.data() + (std::size_t(r / kChunk) * pairs + p) * 2 * kChunk + 2 * (r % kChunk);
       dst[0] = q[std::size_t(r) * n + 2 * p];
       dst[1] = q[std::size_t(r) * n + 2 * p + 1];
     }
@@ -48,30 +48,33 @@ void IntRegression::apply(const float* x, float* y, Scratch& scratch) const {
   }
   // One chunk of 16 outputs at a time, its 4 sums of 4 in registers, its weights contiguous.
   for (int c = 0; c < kPad_ / kChunk; ++c) {
-    const int16_t* w = pairs_.data() + std::size_t(c) * pairs * 2 * kChunk;
+    const int8_t* w = pairs_.data() + std::size_t(c) * pairs * 2 * kChunk;
     int32_t* out = sums + c * kChunk;
 #if AUMOTION_INT_WASM
     v128_t a0 = wasm_i32x4_splat(0), a1 = a0, a2 = a0, a3 = a0;
     for (int p = 0; p < pairs; ++p, w += 2 * kChunk) {
       const v128_t xp = wasm_i32x4_splat(xq[p]);
-      a0 = wasm_i32x4_add(a0, wasm_i32x4_dot_i16x8(wasm_v128_load(w), xp));
-      a1 = wasm_i32x4_add(a1, wasm_i32x4_dot_i16x8(wasm_v128_load(w + 8), xp));
-      a2 = wasm_i32x4_add(a2, wasm_i32x4_dot_i16x8(wasm_v128_load(w + 16), xp));
-      a3 = wasm_i32x4_add(a3, wasm_i32x4_dot_i16x8(wasm_v128_load(w + 24), xp));
+      const v128_t lo = wasm_v128_load(w), hi = wasm_v128_load(w + 16);  // outputs 0-7, 8-15
+      a0 = wasm_i32x4_add(a0, wasm_i32x4_dot_i16x8(wasm_i16x8_extend_low_i8x16(lo), xp));
+      a1 = wasm_i32x4_add(a1, wasm_i32x4_dot_i16x8(wasm_i16x8_extend_high_i8x16(lo), xp));
+      a2 = wasm_i32x4_add(a2, wasm_i32x4_dot_i16x8(wasm_i16x8_extend_low_i8x16(hi), xp));
+      a3 = wasm_i32x4_add(a3, wasm_i32x4_dot_i16x8(wasm_i16x8_extend_high_i8x16(hi), xp));
     }
     wasm_v128_store(out, a0);
     wasm_v128_store(out + 4, a1);
     wasm_v128_store(out + 8, a2);
     wasm_v128_store(out + 12, a3);
 #elif AUMOTION_INT_SSE2
+    // SSE2 has no sign extension of bytes: each byte unpacked beside itself, then shifted down 8.
     __m128i a0 = _mm_setzero_si128(), a1 = a0, a2 = a0, a3 = a0;
     for (int p = 0; p < pairs; ++p, w += 2 * kChunk) {
       const __m128i xp = _mm_set1_epi32(xq[p]);
-      const __m128i* wv = reinterpret_cast<const __m128i*>(w);
-      a0 = _mm_add_epi32(a0, _mm_madd_epi16(_mm_loadu_si128(wv), xp));
-      a1 = _mm_add_epi32(a1, _mm_madd_epi16(_mm_loadu_si128(wv + 1), xp));
-      a2 = _mm_add_epi32(a2, _mm_madd_epi16(_mm_loadu_si128(wv + 2), xp));
-      a3 = _mm_add_epi32(a3, _mm_madd_epi16(_mm_loadu_si128(wv + 3), xp));
+      const __m128i lo = _mm_loadu_si128(reinterpret_cast<const __m128i*>(w));
+      const __m128i hi = _mm_loadu_si128(reinterpret_cast<const __m128i*>(w + 16));
+      a0 = _mm_add_epi32(a0, _mm_madd_epi16(_mm_srai_epi16(_mm_unpacklo_epi8(lo, lo), 8), xp));
+      a1 = _mm_add_epi32(a1, _mm_madd_epi16(_mm_srai_epi16(_mm_unpackhi_epi8(lo, lo), 8), xp));
+      a2 = _mm_add_epi32(a2, _mm_madd_epi16(_mm_srai_epi16(_mm_unpacklo_epi8(hi, hi), 8), xp));
+      a3 = _mm_add_epi32(a3, _mm_madd_epi16(_mm_srai_epi16(_mm_unpackhi_epi8(hi, hi), 8), xp));
     }
     __m128i* ov = reinterpret_cast<__m128i*>(out);
     _mm_storeu_si128(ov, a0);

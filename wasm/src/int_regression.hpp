@@ -1,9 +1,10 @@
 // A linear map y = offset + diag(rowScale) * Q * x with int8 weights Q (k x n), evaluated in integers:
 // x is rounded to 14-bit fixed point (x * 2^14, x in 0..1) and the int8 x int16 products are summed
 // in int32. Integer sums are exact, so the WASM SIMD build (i32x4.dot_i16x8_s), the SSE2 build
-// (pmaddwd) and the scalar build (-DAUMOTION_SCALAR) give the same bits, and the weights stay at
-// 2 bytes each instead of the 4 of dequantised floats: the SDM's five stages read 4.2 MB a fit
-// instead of 8.4 MB, and do half the operations.
+// (pmaddwd) and the scalar build (-DAUMOTION_SCALAR) give the same bits, and the weights stay int8,
+// 1 byte each, widened to 16 bits in registers as they are read: the SDM's five stages read 2.1 MB a
+// fit (4.2 MB as int16, 8.4 MB as dequantised floats), and reading them is most of the regression's
+// time.
 #pragma once
 #include <cstddef>
 #include <cstdint>
@@ -29,8 +30,8 @@ class IntRegression {
  private:
   int k_ = 0, kPad_ = 0, n_ = 0;
   // Chunk c (outputs 16c..16c+15, zero-padded), then feature pair p, then output: the weights of
-  // inputs 2p and 2p+1 adjacent, as the pairwise multiply-add reads them.
-  std::vector<int16_t> pairs_;
+  // inputs 2p and 2p+1 adjacent, as the pairwise multiply-add reads them once widened.
+  std::vector<int8_t> pairs_;
   std::vector<float> scale_;   // rowScale / kInputScale
   std::vector<float> offset_;
 };
