@@ -63,6 +63,7 @@ test('the refinement session is made on the first refined detection; a failure t
   let made = 0, fail = true;
   const { FaceDetector } = await import('../web/src/faceDetector.js');
   const lazy = new FaceDetector(detector._session, {
+    minBoxSide: detector.minBoxSide,
     createRefineSession: async () => { made++; if (fail) throw new Error('no memory'); return detector._refiner(); },
   });
   assert.equal((await lazy.detect(new Uint8Array(W * H * 4), W, H)).length, 0);

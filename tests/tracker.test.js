@@ -108,6 +108,17 @@ test('the core reports its ABI, and it is the layout the core writes and the tra
   assert.ok(Object.isFrozen(abi) && Object.isFrozen(abi.result.landmarks));
   assert.equal(abi.resultSize, core._au_result_size());
   assert.equal(abi.maxFrameSide, MAX_FRAME_SIDE);
+  // The smallest box the core fits from, which the face detector reads too (it drops smaller detections
+  // before NMS): the core applies it, in fitBox and acquire alike.
+  assert.ok(Number.isInteger(abi.minBoxSide) && abi.minBoxSide >= 1);
+  {
+    const t = await createFaceTracker(), s = abi.minBoxSide, px = new Uint8Array(64 * 64 * 4);
+    assert.doesNotThrow(() => t.fitBox(px, 64, 64, [20, 20, s, s]));
+    assert.doesNotThrow(() => t.acquire(px, 64, 64, [{ box: [20, 20, s, s] }]));
+    assert.throws(() => t.fitBox(px, 64, 64, [20, 20, s - 0.01, s]), (e) => e.code === 'BAD_ARGUMENT' && /box must be finite, 4 px/.test(e.message));
+    assert.throws(() => t.acquire(px, 64, 64, [{ box: [20, 20, s, s] }, { box: [20, 20, s, s - 0.01] }]), (e) => e.code === 'BAD_ARGUMENT' && /box 1 must be finite, 4 px/.test(e.message));
+    t.dispose();
+  }
   assert.deepEqual(abi.modes, ['none', 'detected', 'tracked']);
   assert.deepEqual(Object.keys(abi.options), ['acquireThreshold', 'keepThreshold', 'minEyeDistance', 'detectorMaxInputSide', 'detectorMinNeighbors', 'detectorScaleFactor', 'trackingRegionMargin']);
   for (const [layout, size] of [[abi.result, abi.resultSize], [abi.pose, abi.poseSize]]) {

@@ -197,3 +197,22 @@ test('the C API: au_tracker_load_yuv without a buffer of that size, or with unkn
     core._au_tracker_destroy(t);
   }
 });
+
+// The plane layout is the core's (yuv_frame.hpp yuvPlanes): what its converter reads, and what loadVideoFrame
+// hands VideoFrame.copyTo. A 5x3 frame: chroma 3x2 (odd sides round up).
+test('the C API: au_yuv_planes reports the tight I420 and NV12 layouts, and refuses unknown layouts and sizes', () => {
+  const ptr = core._malloc(7 * 4);
+  try {
+    const planes = (layout, w, h) => {
+      const n = core._au_yuv_planes(layout, w, h, ptr);
+      return n < 0 ? n : { n, out: Array.from(new Int32Array(core.HEAPU8.buffer, ptr, 7)) };
+    };
+    assert.deepEqual(planes(1, 5, 3), { n: 3, out: [0, 5, 15, 3, 21, 3, 27] }, 'I420: Y, U, V, bytes');
+    assert.deepEqual(planes(2, 5, 3), { n: 2, out: [0, 5, 15, 6, 0, 0, 27] }, 'NV12: Y, UV, bytes');
+    assert.ok(planes(3, 5, 3) < 0, 'unknown layout');
+    assert.ok(planes(1, 0, 3) < 0 && planes(1, 9000, 3) < 0, 'frame size out of range');
+    assert.ok(core._au_yuv_planes(1, 5, 3, 0) < 0, 'no output');
+  } finally {
+    core._free(ptr);
+  }
+});

@@ -12,7 +12,7 @@ srcs=$(ls wasm/src/*.cpp | grep -v capi_train.cpp)
 exports='["_malloc","_free","_au_result_size","_au_abi_json","_au_tracker_create","_au_tracker_destroy","_au_tracker_error",
 "_au_tracker_load_sdm","_au_tracker_load_detector","_au_tracker_frame_buffer","_au_tracker_result",
 "_au_tracker_process","_au_tracker_fit_box","_au_tracker_track","_au_tracker_acquire","_au_tracker_reset","_au_tracker_set_option",
-"_au_tracker_set_intrinsics","_au_solve_pose","_au_mean_face3d","_au_tracker_crop","_au_tracker_yuv_buffer","_au_tracker_load_yuv","_au_tracker_frame_rgba"]'
+"_au_tracker_set_intrinsics","_au_solve_pose","_au_mean_face3d","_au_tracker_crop","_au_tracker_yuv_buffer","_au_tracker_load_yuv","_au_tracker_frame_rgba","_au_yuv_planes"]'
 emcc -O3 -std=c++17 -ffp-contract=off -fno-fast-math -fno-math-errno -fno-trapping-math -msimd128 -Iwasm/src $srcs \
   -o wasm/dist/aumotion_core.js \
   -sMODULARIZE=1 -sEXPORT_ES6=1 -sEXPORT_NAME=createAumotionCore -sENVIRONMENT=web,worker \

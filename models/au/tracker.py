@@ -63,7 +63,7 @@ def lib():
 
 
 def abi():
-    """The core's ABI as it reports it (au_abi_json): {"version", "maxFrameSide", "resultSize",
+    """The core's ABI as it reports it (au_abi_json): {"version", "maxFrameSide", "minBoxSide", "resultSize",
     "result": {field: {"offset", "length"}}, "poseSize", "pose", "options": {name: key},
     "modes": [...], "status": {name: code}}. Read once."""
     global _abi

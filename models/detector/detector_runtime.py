@@ -2,6 +2,7 @@
 Used by the evaluation; the browser module implements the same steps (tests/face-detector.test.js
 checks they agree on committed images)."""
 import math
+import sys
 from pathlib import Path
 
 import cv2
@@ -52,13 +53,25 @@ def iou(a, b):
     return inter / (a[2] * a[3] + b[2] * b[3] - inter + 1e-9)
 
 
-MIN_START_BOX = 4  # px: the smallest box the tracker's acquire() takes
+_min_box_side = None
+
+
+def min_box_side():
+    """The smallest face box side (px) the tracker's acquire() takes: the core's own value (abi.hpp
+    kMinBoxSide, reported by au_abi_json), read from the native build once."""
+    global _min_box_side
+    if _min_box_side is None:
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "au"))
+        import tracker  # noqa: E402  (loads build/native/libaumotion.so, or says how to build it)
+        _min_box_side = tracker.abi()["minBoxSide"]
+    return _min_box_side
 
 
 def is_start_box(box, w, h, zoom):
-    """Whether a detection can start a fit (faceDetector.js isStartBox): at least MIN_START_BOX px and,
+    """Whether a detection can start a fit (faceDetector.js isStartBox): at least min_box_side() px and,
     from the zoomed-out pass, centred on the frame rather than on the black around it."""
-    if not (box[2] >= MIN_START_BOX and box[3] >= MIN_START_BOX):
+    side = min_box_side()
+    if not (box[2] >= side and box[3] >= side):
         return False
     cx, cy = box[0] + box[2] / 2, box[1] + box[3] / 2
     return zoom == 1 or (0 <= cx < w and 0 <= cy < h)

@@ -51,6 +51,10 @@ namespace aumotion::abi {
 
 constexpr int kVersion = 1;
 constexpr int kMaxFrameSide = 8192;  // 8K frames; anything larger is rejected, not allocated
+// A face box the core fits from (au_tracker_fit_box, au_tracker_acquire) is at least this many pixels
+// wide and high; a detector must drop smaller boxes before it hands them over (web/src/faceDetector.js
+// and its Python twin read this value from au_abi_json, `minBoxSide`).
+constexpr int kMinBoxSide = 4;
 
 constexpr int sumBefore(const int* lengths, int i) {
   int offset = 0;

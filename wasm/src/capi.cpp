@@ -27,6 +27,18 @@ constexpr int kResSize = abi::kResultSize;
 constexpr int kOk = int(abi::Status::ok), kErrArgs = int(abi::Status::args), kErrModel = int(abi::Status::model),
               kErrNotReady = int(abi::Status::notReady), kErrSize = int(abi::Status::size);
 
+// A face box the core fits from: finite, abi::kMinBoxSide px to 4x the frame's longer side, centred
+// within one frame of the frame. Anything else cannot hold a face, and would push the fit far outside
+// float precision.
+constexpr const char* kBoxRule = "must be finite, 4 px to 4x the frame in size, and centred near the frame";
+static_assert(abi::kMinBoxSide == 4, "kBoxRule names the smallest box side");
+bool fittableBox(float x, float y, float bw, float bh, int w, int h) {
+  const float side = float(w > h ? w : h), cx = x + bw / 2, cy = y + bh / 2;
+  return std::isfinite(x) && std::isfinite(y) && std::isfinite(bw) && std::isfinite(bh) && bw >= abi::kMinBoxSide &&
+         bh >= abi::kMinBoxSide && bw <= 4 * side && bh <= 4 * side && cx >= -float(w) && cx <= 2.0f * w &&
+         cy >= -float(h) && cy <= 2.0f * h;
+}
+
 // abi.hpp's field lengths are those of the C++ results they are copied from.
 constexpr int floats(size_t bytes) { return int(bytes / sizeof(float)); }
 static_assert(abi::length(Result::landmarks) == floats(sizeof(Shape68::p)) && abi::length(Result::box) == floats(sizeof(Box)),
@@ -254,6 +266,7 @@ void appendObject(std::string& j, const char* key, const AbiEntry* entries, size
 
 std::string buildAbiJson() {
   std::string j = cat({"{\"version\":", str(abi::kVersion), ",\"maxFrameSide\":", str(abi::kMaxFrameSide),
+                       ",\"minBoxSide\":", str(abi::kMinBoxSide),
                        ",\"resultSize\":", str(abi::kResultSize), ",\"poseSize\":", str(abi::kPoseSize)});
   appendObject(j, "result", kAbiResult, sizeof(kAbiResult) / sizeof(AbiEntry));
   appendObject(j, "pose", kAbiPose, sizeof(kAbiPose) / sizeof(AbiEntry));
@@ -327,6 +340,22 @@ const uint8_t* au_tracker_frame_rgba(void* p, int w, int hgt) {
   return h->frame.data();
 }
 
+// The plane layout of a tightly packed w x h frame in `layout` (abi.hpp AU_YUV_LAYOUTS), as VideoFrame.copyTo
+// takes it: out[2i], out[2i + 1] = plane i's offset and stride in bytes (i < the count returned), out[6] = the
+// frame's bytes (what au_tracker_yuv_buffer holds). Returns the plane count, or args for an unknown layout or
+// a frame size out of range.
+int au_yuv_planes(int layout, int w, int hgt, int* out) {
+  if (!out || !frameProblem(w, hgt, 4, -1).empty()) return kErrArgs;
+  const YuvPlanes planes = yuvPlanes(YuvLayout(layout), w, hgt);
+  if (planes.count == 0) return kErrArgs;
+  for (int i = 0; i < 3; ++i) {
+    out[2 * i] = i < planes.count ? int(planes.plane[i].offset) : 0;
+    out[2 * i + 1] = i < planes.count ? planes.plane[i].stride : 0;
+  }
+  out[6] = int(yuvFrameBytes(w, hgt));
+  return planes.count;
+}
+
 // A buffer for one decoded video frame of w x h in a 4:2:0 layout (yuv_frame.hpp: yuvFrameBytes), owned by
 // the tracker and reused: the browser's VideoFrame.copyTo writes into it, then au_tracker_load_yuv.
 uint8_t* au_tracker_yuv_buffer(void* p, int w, int hgt) {
@@ -382,13 +411,7 @@ int au_tracker_fit_box(void* p, int w, int hgt, int channels, float bx, float by
   if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
   GrayView view;
   if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
-  // A face box must be finite, at least 4 px, at most 4x the frame, and centred near the frame:
-  // anything else cannot hold a face and would push the fit far outside float precision.
-  const float side = float(w > hgt ? w : hgt), cx = bx + bw / 2, cy = by + bh / 2;
-  if (!std::isfinite(bx) || !std::isfinite(by) || !std::isfinite(bw) || !std::isfinite(bh) || bw < 4 || bh < 4 ||
-      bw > 4 * side || bh > 4 * side || cx < -float(w) || cx > 2.0f * w || cy < -float(hgt) || cy > 2.0f * hgt) {
-    return fail(h, kErrArgs, "box must be finite, 4 px to 4x the frame in size, and centred near the frame");
-  }
+  if (!fittableBox(bx, by, bw, bh, w, hgt)) return fail(h, kErrArgs, std::string("box ") + kBoxRule);
   writeResult(*h, h->tracker.fitBox(view, Box{bx, by, bw, bh}, prior != 0));
   return h->result[at(Result::face)] > 0 ? 1 : 0;
 }
@@ -410,17 +433,12 @@ int au_tracker_acquire(void* p, int w, int hgt, int channels, const float* boxes
   if (count < 0 || count > 64 || (count > 0 && !boxes)) return fail(h, kErrArgs, "au_tracker_acquire: 0 to 64 boxes");
   GrayView view;
   if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
-  const float side = float(w > hgt ? w : hgt);
   Box list[64];
   float rolls[64];
   for (int i = 0; i < count; ++i) {
     const float* b = boxes + 5 * i;
-    const float cx = b[0] + b[2] / 2, cy = b[1] + b[3] / 2;
-    bool finite = true;
-    for (int k = 0; k < 5; ++k) finite = finite && std::isfinite(b[k]);
-    if (!finite || b[2] < 4 || b[3] < 4 || b[2] > 4 * side || b[3] > 4 * side || cx < -float(w) || cx > 2.0f * w ||
-        cy < -float(hgt) || cy > 2.0f * hgt) {
-      return fail(h, kErrArgs, "boxes must be finite, 4 px to 4x the frame in size, and centred near the frame");
+    if (!fittableBox(b[0], b[1], b[2], b[3], w, hgt) || !std::isfinite(b[4])) {
+      return fail(h, kErrArgs, cat({"box ", str(i), " ", kBoxRule, ", its roll finite"}));
     }
     list[i] = Box{b[0], b[1], b[2], b[3]};
     rolls[i] = b[4];

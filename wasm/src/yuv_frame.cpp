@@ -108,21 +108,38 @@ bool knownYuvFormat(const YuvFormat& f) {
   return (f.matrix == YuvMatrix::Bt601 || f.matrix == YuvMatrix::Bt709) && (f.layout == YuvLayout::I420 || f.layout == YuvLayout::NV12);
 }
 
+YuvPlanes yuvPlanes(YuvLayout layout, int w, int h) {
+  const int cw = chromaSide(w);
+  const size_t luma = size_t(w) * h, chroma = size_t(cw) * chromaSide(h);
+  YuvPlanes p;
+  if (layout == YuvLayout::I420) {
+    p.count = 3;
+    p.plane[0] = {0, w};
+    p.plane[1] = {luma, cw};
+    p.plane[2] = {luma + chroma, cw};
+  } else if (layout == YuvLayout::NV12) {
+    p.count = 2;
+    p.plane[0] = {0, w};
+    p.plane[1] = {luma, 2 * cw};
+  }
+  return p;
+}
+
 PixelRect yuvToRgba(const uint8_t* yuv, int w, int h, const YuvFormat& f, const PixelRect& region, uint8_t* rgba) {
   PixelRect r = region.clipped(w, h);
   r.x0 &= ~1;
   if (!knownYuvFormat(f) || r.x0 >= r.x1 || r.y0 >= r.y1) return PixelRect{};
   const Coefficients& c = f.matrix == YuvMatrix::Bt601 ? (f.fullRange ? kBt601Full : kBt601Limited)
                                                        : (f.fullRange ? kBt709Full : kBt709Limited);
-  const size_t cw = size_t(chromaSide(w)), ch = size_t(chromaSide(h));
   const bool nv12 = f.layout == YuvLayout::NV12;
-  const uint8_t* planeY = yuv;
-  const uint8_t* planeU = yuv + size_t(w) * h;
-  const uint8_t* planeV = nv12 ? planeU + 1 : planeU + cw * ch;
-  const size_t chromaStride = nv12 ? 2 * cw : cw;
+  const YuvPlanes planes = yuvPlanes(f.layout, w, h);
+  const uint8_t* planeY = yuv + planes.plane[0].offset;
+  const uint8_t* planeU = yuv + planes.plane[1].offset;
+  const uint8_t* planeV = nv12 ? planeU + 1 : yuv + planes.plane[2].offset;  // NV12: V beside each U
+  const size_t lumaStride = size_t(planes.plane[0].stride), chromaStride = size_t(planes.plane[1].stride);
   for (int row = r.y0; row < r.y1; ++row) {
     const size_t crow = size_t(row >> 1) * chromaStride;
-    convertRow(planeY + size_t(row) * w, planeU + crow, planeV + crow, nv12, r.x0, r.x1, c, rgba + size_t(row) * w * 4);
+    convertRow(planeY + size_t(row) * lumaStride, planeU + crow, planeV + crow, nv12, r.x0, r.x1, c, rgba + size_t(row) * w * 4);
   }
   return r;
 }

@@ -25,6 +25,19 @@ inline int chromaSide(int lumaSide) { return (lumaSide + 1) / 2; }
 /** Bytes of a tightly packed 4:2:0 frame of w x h (either layout). */
 inline size_t yuvFrameBytes(int w, int h) { return size_t(w) * h + 2 * size_t(chromaSide(w)) * chromaSide(h); }
 
+// Where each plane of a tightly packed w x h frame starts and its row stride, in bytes: I420 Y, U, V;
+// NV12 Y, UV. The converter reads the planes from here, and JavaScript asks the core for them
+// (au_yuv_planes) to pass VideoFrame.copyTo as its `layout`, so the layout is written once.
+struct YuvPlane {
+  size_t offset = 0;
+  int stride = 0;
+};
+struct YuvPlanes {
+  int count = 0;  // 0 for an unknown layout
+  YuvPlane plane[3];
+};
+YuvPlanes yuvPlanes(YuvLayout layout, int w, int h);
+
 struct YuvFormat {
   YuvLayout layout = YuvLayout::I420;
   YuvMatrix matrix = YuvMatrix::Bt601;

@@ -57,6 +57,7 @@ export const CORE_ABI_VERSION = 1;
  * @typedef {object} CoreAbi
  * @property {number} version
  * @property {number} maxFrameSide
+ * @property {number} minBoxSide  the smallest face box side au_tracker_fit_box / au_tracker_acquire take, px
  * @property {number} resultSize
  * @property {Record<string, AbiField>} result
  * @property {number} poseSize
@@ -69,7 +70,7 @@ export const CORE_ABI_VERSION = 1;
 /**
  * The core's ABI as it reports it (au_abi_json, defined once in wasm/src/abi.hpp): the result and
  * pose layouts (`{ offset, length }` in floats per field), `resultSize`, `poseSize`, the option keys,
- * the mode names, the return codes (`status`) and `maxFrameSide`. Read once per core, frozen.
+ * the mode names, the return codes (`status`), `maxFrameSide` and `minBoxSide`. Read once per core, frozen.
  * @param {object} core
  * @returns {CoreAbi}
  */

@@ -6,6 +6,7 @@
 import * as ort from 'onnxruntime-web/wasm';
 import { loadBytes } from './assets.js';
 import { configureOrt, createOrtSession } from './ortSession.js';
+import { coreAbi, loadCore } from './core.js';
 import { AumotionError } from './aumotionError.js';
 
 export const DETECTOR_MODEL_URL = new URL('../../models/face_detector.onnx', import.meta.url);
@@ -92,13 +93,12 @@ function resizePlan(width, height, channels, zoom, maxInput) {
 }
 
 /**
- * Whether a detection can start a fit: a box of at least MIN_START_BOX px (the smallest the tracker's
- * acquire() takes; a tiny frame upsampled onto the network gives smaller ones) and, from the
- * zoomed-out pass, centred on the frame rather than on the black around it.
+ * Whether a detection can start a fit: a box of at least `minSide` px (the smallest the tracker's
+ * acquire() takes, the core's `minBoxSide`; a tiny frame upsampled onto the network gives smaller ones)
+ * and, from the zoomed-out pass, centred on the frame rather than on the black around it.
  */
-const MIN_START_BOX = 4;
-function isStartBox([x, y, w, h], width, height, zoomOut) {
-  if (!(w >= MIN_START_BOX && h >= MIN_START_BOX)) return false;
+function isStartBox([x, y, w, h], width, height, zoomOut, minSide) {
+  if (!(w >= minSide && h >= minSide)) return false;
   const cx = x + w / 2, cy = y + h / 2;
   return zoomOut === 1 || (cx >= 0 && cx < width && cy >= 0 && cy < height);
 }
@@ -214,9 +214,13 @@ export function refinedStarts(refined, others = [], maxStarts = 6, minScore = AC
 export class FaceDetector {
   /**
    * @param {object} session the detector's InferenceSession
-   * @param {object} [options] `createRefineSession`: makes the session of the refinement input (default: `session`)
+   * @param {object} options `minBoxSide`: the smallest box side the tracker fits from (the core's ABI,
+   *   `coreAbi(core).minBoxSide`; smaller detections are dropped before NMS, so they never suppress a box
+   *   the tracker takes); `createRefineSession`: makes the session of the refinement input (default: `session`)
    */
-  constructor(session, { threshold = DETECTOR_THRESHOLD, maxInput = DETECTOR_INPUT, createRefineSession = null } = {}) {
+  constructor(session, { minBoxSide, threshold = DETECTOR_THRESHOLD, maxInput = DETECTOR_INPUT, createRefineSession = null } = {}) {
+    if (!(minBoxSide > 0)) throw new AumotionError('BAD_ARGUMENT', 'FaceDetector needs minBoxSide, the core\'s (coreAbi(core).minBoxSide)');
+    this.minBoxSide = minBoxSide;
     this._session = session;
     // A second session of the same model for the refinement input: onnxruntime-web re-plans a session
     // whose input shape changes, so one session per shape keeps both warm. It is made when a detection
@@ -297,7 +301,7 @@ export class FaceDetector {
           if (v < logitThr || !isPeak(d, gw, gh, i, j)) continue;
           const c = decodeCell(d, gw, gh, i, j, stride);
           const box = [(c.cx - c.w / 2) / s - ox, (c.cy - c.h / 2) / s - oy, c.w / s, c.h / s];
-          if (!isStartBox(box, width, height, zoomOut)) continue;
+          if (!isStartBox(box, width, height, zoomOut, this.minBoxSide)) continue;
           dets.push({ box, score: 1 / (1 + Math.exp(-v)), roll: c.roll });
         }
       }
@@ -425,9 +429,10 @@ export class FaceDetector {
 /** @param {FaceDetectorOptions} [options] */
 export async function createFaceDetector({ model = DETECTOR_MODEL_URL, threads, wasmPaths, threshold, maxInput } = {}) {
   configureOrt({ threads, wasmPaths });
-  const bytes = await loadBytes(model, 'face detector model'); // bytes given are used as they are
+  // The core (shared by the realm's trackers, loaded once) says which boxes its acquire() takes.
+  const [bytes, core] = await Promise.all([loadBytes(model, 'face detector model'), loadCore()]); // bytes given are used as they are
   const session = await createOrtSession(bytes, 'the face detector model');
-  return new FaceDetector(session, { threshold, maxInput, createRefineSession: () => createOrtSession(bytes, 'the face detector model') });
+  return new FaceDetector(session, { minBoxSide: coreAbi(core).minBoxSide, threshold, maxInput, createRefineSession: () => createOrtSession(bytes, 'the face detector model') });
 }
 
 /**

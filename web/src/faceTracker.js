@@ -19,14 +19,6 @@ export const MAX_FRAME_SIDE = 8192;
 // VideoColorSpace.matrix -> the core's name (abi.hpp AU_YUV_MATRICES): BT.601 goes by two names.
 const YUV_MATRIX_OF = { smpte170m: 'bt601', bt470bg: 'bt601', bt709: 'bt709' };
 
-/** The tight plane layout of a w x h 4:2:0 frame (yuv_frame.hpp), as VideoFrame.copyTo's `layout` option. */
-function yuvPlanes(format, width, height) {
-  const cw = (width + 1) >> 1, ch = (height + 1) >> 1, luma = width * height;
-  const layout = format === 'NV12' ? [{ offset: 0, stride: width }, { offset: luma, stride: 2 * cw }]
-    : [{ offset: 0, stride: width }, { offset: luma, stride: cw }, { offset: luma + cw * ch, stride: cw }];
-  return { layout, bytes: luma + 2 * cw * ch };
-}
-
 // The AumotionError code of each of the core's return codes (abi.hpp AU_ERRORS, by name).
 const STATUS_CODES = { args: 'BAD_ARGUMENT', size: 'BAD_ARGUMENT', model: 'MODEL', notReady: 'INTERNAL' };
 
@@ -265,12 +257,22 @@ export class FaceTracker {
     return true;
   }
 
-  // The copyTo layout of a frame of this format and size, kept between frames (no per-frame allocation).
+  // The copyTo layout of a frame of this format and size, as the core lays it out (au_yuv_planes,
+  // wasm/src/yuv_frame.hpp yuvPlanes), kept between frames (no per-frame allocation).
   _yuvPlanes(format, width, height) {
     const p = this._planes;
     if (p?.format === format && p.width === width && p.height === height) return p;
-    const { layout, bytes } = yuvPlanes(format, width, height);
-    this._planes = { format, width, height, bytes, options: { layout }, view: null };
+    const core = this._core, ptr = core._malloc(7 * 4);
+    if (!ptr) throw new AumotionError('OUT_OF_MEMORY', 'out of WebAssembly memory');
+    try {
+      const count = core._au_yuv_planes(this._abi.yuvLayouts[format], width, height, ptr);
+      if (count < 1) throw new AumotionError('INTERNAL', `the core has no plane layout for a ${width}x${height} ${format} frame`);
+      const out = new Int32Array(core.HEAPU8.buffer, ptr, 7);
+      const layout = Array.from({ length: count }, (_, i) => ({ offset: out[2 * i], stride: out[2 * i + 1] }));
+      this._planes = { format, width, height, bytes: out[6], options: { layout }, view: null };
+    } finally {
+      core._free(ptr);
+    }
     return this._planes;
   }
 
