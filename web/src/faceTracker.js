@@ -328,8 +328,20 @@ function copyFrom(heap, from, dst) {
  * @returns {Promise<FaceTracker>}
  */
 export async function createFaceTracker({ sdmModel, faceDetector, wasm, options } = {}) {
+  return createFaceTrackerOn(loadCore({ wasm }), { sdmModel, faceDetector, options });
+}
+
+/**
+ * A tracker on a given core module: one instantiated from another build's own aumotion_core.js and .wasm
+ * (a build's .wasm only works with the .js emscripten made with it), e.g. to time two builds side by side
+ * (wasm/tools/time_track.mjs). createFaceTracker() uses the package's core.
+ * @param {object|Promise<object>} coreModule
+ * @param {Omit<FaceTrackerOptions, 'wasm'>} [opts]
+ * @returns {Promise<FaceTracker>}
+ */
+export async function createFaceTrackerOn(coreModule, { sdmModel, faceDetector, options } = {}) {
   const [core, sdm, det] = await Promise.all([
-    loadCore({ wasm }),
+    coreModule,
     loadBytes(sdmModel ?? ASSET_URLS.sdmModel, 'SDM landmark model'),
     loadBytes(faceDetector ?? ASSET_URLS.faceDetector, 'face detector model'),
   ]);
