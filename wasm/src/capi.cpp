@@ -27,18 +27,6 @@ constexpr int kResSize = abi::kResultSize;
 constexpr int kOk = int(abi::Status::ok), kErrArgs = int(abi::Status::args), kErrModel = int(abi::Status::model),
               kErrNotReady = int(abi::Status::notReady), kErrSize = int(abi::Status::size);
 
-// A face box the core fits from: finite, abi::kMinBoxSide px to 4x the frame's longer side, centred
-// within one frame of the frame. Anything else cannot hold a face, and would push the fit far outside
-// float precision.
-constexpr const char* kBoxRule = "must be finite, 4 px to 4x the frame in size, and centred near the frame";
-static_assert(abi::kMinBoxSide == 4, "kBoxRule names the smallest box side");
-bool fittableBox(float x, float y, float bw, float bh, int w, int h) {
-  const float side = float(w > h ? w : h), cx = x + bw / 2, cy = y + bh / 2;
-  return std::isfinite(x) && std::isfinite(y) && std::isfinite(bw) && std::isfinite(bh) && bw >= abi::kMinBoxSide &&
-         bh >= abi::kMinBoxSide && bw <= 4 * side && bh <= 4 * side && cx >= -float(w) && cx <= 2.0f * w &&
-         cy >= -float(h) && cy <= 2.0f * h;
-}
-
 // abi.hpp's field lengths are those of the C++ results they are copied from.
 constexpr int floats(size_t bytes) { return int(bytes / sizeof(float)); }
 static_assert(abi::length(Result::landmarks) == floats(sizeof(Shape68::p)) && abi::length(Result::box) == floats(sizeof(Box)),
@@ -128,6 +116,20 @@ std::string cat(std::initializer_list<std::string_view> parts) {
   return s;
 }
 std::string str(int v) { return std::to_string(v); }
+
+// A face box the core fits from: finite, abi::kMinBoxSide px to kMaxBoxScale x the frame's longer side,
+// centred within one frame of the frame. Anything else cannot hold a face, and would push the fit far
+// outside float precision. boxRule() says so, from the same constants.
+constexpr int kMaxBoxScale = 4;
+bool fittableBox(float x, float y, float bw, float bh, int w, int h) {
+  const float side = float(w > h ? w : h), cx = x + bw / 2, cy = y + bh / 2;
+  return std::isfinite(x) && std::isfinite(y) && std::isfinite(bw) && std::isfinite(bh) && bw >= abi::kMinBoxSide &&
+         bh >= abi::kMinBoxSide && bw <= kMaxBoxScale * side && bh <= kMaxBoxScale * side && cx >= -float(w) &&
+         cx <= 2.0f * w && cy >= -float(h) && cy <= 2.0f * h;
+}
+std::string boxRule() {
+  return cat({"must be finite, ", str(abi::kMinBoxSide), " px to ", str(kMaxBoxScale), "x the frame in size, and centred near the frame"});
+}
 
 // Why a frame of w x h x channels cannot be used (empty when it can); `buffer` = bytes the tracker
 // holds, or -1 where the buffer is about to be made. (8192 x 8192 x 4 bytes fit an int.)
@@ -411,7 +413,7 @@ int au_tracker_fit_box(void* p, int w, int hgt, int channels, float bx, float by
   if (!h->tracker.ready()) return fail(h, kErrNotReady, "tracker models are not loaded");
   GrayView view;
   if (!frameView(*h, w, hgt, channels, view)) return kErrSize;
-  if (!fittableBox(bx, by, bw, bh, w, hgt)) return fail(h, kErrArgs, std::string("box ") + kBoxRule);
+  if (!fittableBox(bx, by, bw, bh, w, hgt)) return fail(h, kErrArgs, "box " + boxRule());
   writeResult(*h, h->tracker.fitBox(view, Box{bx, by, bw, bh}, prior != 0));
   return h->result[at(Result::face)] > 0 ? 1 : 0;
 }
@@ -438,7 +440,7 @@ int au_tracker_acquire(void* p, int w, int hgt, int channels, const float* boxes
   for (int i = 0; i < count; ++i) {
     const float* b = boxes + 5 * i;
     if (!fittableBox(b[0], b[1], b[2], b[3], w, hgt) || !std::isfinite(b[4])) {
-      return fail(h, kErrArgs, cat({"box ", str(i), " ", kBoxRule, ", its roll finite"}));
+      return fail(h, kErrArgs, cat({"box ", str(i), " ", boxRule(), ", its roll finite"}));
     }
     list[i] = Box{b[0], b[1], b[2], b[3]};
     rolls[i] = b[4];
