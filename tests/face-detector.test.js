@@ -77,6 +77,18 @@ test('the refinement session is made on the first refined detection; a failure t
   assert.equal(dets[0].refined, true);
 });
 
+test('takes the box rule from the core it is given (createFaceDetector({ core }), as createAumotion passes its tracker\'s), else the package\'s', async () => {
+  const { coreAbi, loadCore } = await import('../web/src/core.js');
+  const abi = coreAbi(await loadCore());
+  // A core that reports the same ABI with another smallest box: a build of the core with another rule.
+  const json = new TextEncoder().encode(JSON.stringify({ ...abi, minBoxSide: abi.minBoxSide + 37 }) + '\0');
+  const other = { HEAPU8: Uint8Array.from([0, ...json]), _au_abi_json: () => 1 };
+  const given = await createFaceDetector({ core: Promise.resolve(other) });
+  assert.equal(given.minBoxSide, abi.minBoxSide + 37);
+  assert.equal(detector.minBoxSide, abi.minBoxSide, 'no core given: the package\'s');
+  await given.dispose();
+});
+
 test('makes the SDM starts the Python twin makes from the same detections (acquireStarts)', () => {
   // VECTORS.starts: detection lists across the score thresholds, refined or not, rolled, and what
   // detector_runtime.py acquire_starts() made of them (the evaluation's starts are the pipeline's).

@@ -66,6 +66,33 @@ test('API: corrupt or truncated model bytes are clear errors (SDM, face detector
   await pipeline.dispose();
 });
 
+test('API: a .wasm that is not this build\'s core is MODEL, naming the mismatch, before anything runs; the package\'s core still loads', async () => {
+  const header = [0x00, 0x61, 0x73, 0x6d, 0x01, 0x00, 0x00, 0x00];
+  const str = (s) => [s.length, ...text(s)];
+  // One function type () -> (), imported as env.nope: another build's .wasm imports what its own .js provides.
+  const importsMore = Uint8Array.from([...header, 0x01, 0x04, 0x01, 0x60, 0x00, 0x00, 0x02, 0x0c, 0x01, ...str('env'), ...str('nope'), 0x00, 0x00]);
+  // A memory and nothing else: no function the .js calls.
+  const onlyMemory = Uint8Array.from([...header, 0x05, 0x03, 0x01, 0x00, 0x01, 0x07, 0x0a, 0x01, ...str('memory'), 0x02, 0x00]);
+  const cases = [
+    [text('not wasm'), /not a build of this aumotion_core\.js: not WebAssembly \(/],
+    [Uint8Array.from(header), /not a build of this aumotion_core\.js: it has no export memory/],
+    [importsMore, /not a build of this aumotion_core\.js: it imports env\.nope, which this \.js does not provide/],
+    [onlyMemory, /not a build of this aumotion_core\.js: it has no export \w+/],
+  ];
+  for (const [wasm, pattern] of cases) {
+    await assert.rejects(createFaceTracker({ wasm }), coded('MODEL', pattern), String(pattern));
+  }
+  await assert.rejects(createAumotion({ tracker: { wasm: importsMore }, au: false }), coded('MODEL', /imports env\.nope/));
+  const wasm = new Uint8Array(readFileSync(join(ROOT, 'wasm', 'dist', 'aumotion_core.wasm')));
+  const own = await createFaceTracker({ wasm });
+  const img = samplePhoto(6);
+  assert.ok(own.process(img.data, img.width, img.height).face, 'a tracker on a core instantiated from the package\'s own .wasm finds the face');
+  own.dispose();
+  const pipeline = await createAumotion({ tracker: { wasm }, au: false }); // tracker and detector on that core
+  assert.ok((await pipeline.process(img.data, img.width, img.height, 0)).face, 'a pipeline on it finds the face');
+  await pipeline.dispose();
+});
+
 test('a truncated or corrupt model is a clear error, not a crash', async () => {
   const good = readFileSync(join(ROOT, 'models', 'sdm68.bin'));
   // Checked above, more strictly, and so not repeated here: the empty SDM model, the face detector

@@ -10,7 +10,7 @@ let corePromise = null;
 export function loadCore({ wasm } = {}) {
   if (!corePromise || wasm) {
     const promise = loadBytes(wasm ?? ASSET_URLS.coreWasm, 'WebAssembly core')
-      .then((wasmBinary) => createAumotionCore({ wasmBinary }))
+      .then(instantiatePair)
       .catch((err) => {
         if (err instanceof AumotionError) throw err;
         const oom = err instanceof RangeError && /memory/i.test(err.message);
@@ -23,6 +23,36 @@ export function loadCore({ wasm } = {}) {
     });
   }
   return corePromise;
+}
+
+/**
+ * The core module from a .wasm, checked against this aumotion_core.js: emscripten's .js and .wasm only
+ * work as a pair (the .js calls the .wasm's exports by name and provides its imports), so a .wasm of
+ * another build, or not a core at all, is refused with MODEL before anything runs, naming what does
+ * not match. (wasm/build.sh keeps the names unminified, so two builds with the same functions pair.)
+ */
+function instantiatePair(wasmBinary) {
+  return new Promise((resolve, reject) => {
+    const refuse = (what, cause) => reject(new AumotionError('MODEL', `the WebAssembly core (.wasm) is not a build of this aumotion_core.js: ${what}`, { cause }));
+    const moduleArg = {
+      // emscripten calls this instead of instantiating the bytes itself, and waits for receive(). It runs
+      // the rest of the factory first, so by the time the module is compiled, moduleArg holds a wrapper
+      // `_name` for every export `name` the .js calls.
+      instantiateWasm(imports, receive) {
+        WebAssembly.compile(wasmBinary).then((module) => {
+          const missing = WebAssembly.Module.imports(module).find((i) => !(imports[i.module] && i.name in imports[i.module]));
+          if (missing) return refuse(`it imports ${missing.module}.${missing.name}, which this .js does not provide`);
+          const has = new Set(WebAssembly.Module.exports(module).map((e) => e.name));
+          const needed = ['memory', ...Object.keys(moduleArg).filter((k) => k.startsWith('_') && typeof moduleArg[k] === 'function').map((k) => k.slice(1))];
+          const absent = needed.find((name) => !has.has(name));
+          if (absent) return refuse(`it has no export ${absent}`);
+          return WebAssembly.instantiate(module, imports).then((instance) => receive(instance, module));
+        }, (err) => refuse(`not WebAssembly (${err.message})`, err)).catch(reject);
+        return {}; // the exports arrive through receive()
+      },
+    };
+    createAumotionCore(moduleArg).then(resolve, reject);
+  });
 }
 
 /** Copies `bytes` into WASM memory, calls fn(ptr, length), frees it. */

@@ -424,13 +424,15 @@ export class FaceDetector {
  * @property {string|object} [wasmPaths] where onnxruntime-web finds its .wasm
  * @property {number} [threshold] face score threshold (default 0.25; the SDM gate in acquire() rejects non-faces)
  * @property {{width: number, height: number}} [maxInput] network input bound (default 160x128)
+ * @property {object|Promise<object>} [core] the core module whose tracker acquires from these boxes (its
+ *   `minBoxSide`); default: the package's (loadCore()). createAumotion passes its tracker's.
  */
 
 /** @param {FaceDetectorOptions} [options] */
-export async function createFaceDetector({ model = DETECTOR_MODEL_URL, threads, wasmPaths, threshold, maxInput } = {}) {
+export async function createFaceDetector({ model = DETECTOR_MODEL_URL, threads, wasmPaths, threshold, maxInput, core: coreModule } = {}) {
   configureOrt({ threads, wasmPaths });
-  // The core (shared by the realm's trackers, loaded once) says which boxes its acquire() takes.
-  const [bytes, core] = await Promise.all([loadBytes(model, 'face detector model'), loadCore()]); // bytes given are used as they are
+  // The core whose acquire() takes the boxes says which boxes those are.
+  const [bytes, core] = await Promise.all([loadBytes(model, 'face detector model'), coreModule ?? loadCore()]); // bytes given are used as they are
   const session = await createOrtSession(bytes, 'the face detector model');
   return new FaceDetector(session, { minBoxSide: coreAbi(core).minBoxSide, threshold, maxInput, createRefineSession: () => createOrtSession(bytes, 'the face detector model') });
 }

@@ -5,7 +5,8 @@
 //   const aumotion = await createAumotion();
 //   const frame = await aumotion.process(rgba, width, height, timeMs);
 //   // an AumotionFrame (aumotionFrame.js), the same object every call: copyFrame() what you keep
-import { createFaceTracker } from './faceTracker.js';
+import { createFaceTrackerOn } from './faceTracker.js';
+import { loadCore } from './core.js';
 import { createAuRegressor, AU_INPUT_SIZE } from './auRegressor.js';
 import { createFaceDetector, acquireStarts, refinedStarts, mirroredStart, mirrorFrame, ACQUIRE_MIN_SCORE, ZOOM_OUT, CONFIDENT_FIT } from './faceDetector.js';
 import { AuSmoother } from './auFilter.js';
@@ -211,9 +212,13 @@ export async function detectAndAcquire(detector, tracker, data, width, height, {
 export async function createAumotion({ tracker = {}, au = {}, smoothing = {}, detector = {} } = {}) {
   // All three load at once (cold start). createAuRegressor() sets onnxruntime-web's thread count
   // before its first await, so the detector, started after it in this same tick, shares that setting.
+  // The detector reads which boxes acquire() takes from the tracker's own core (tracker.wasm, or the
+  // package's), not from another one.
+  const { wasm, ...trackerOptions } = tracker;
+  const core = loadCore({ wasm });
   const regressor = au === false ? null : createAuRegressor(au);
-  const cnn = detector === false ? null : createFaceDetector({ threads: au === false ? 1 : undefined, ...detector });
-  const [t, r, d] = await Promise.allSettled([createFaceTracker(tracker), regressor, cnn]);
+  const cnn = detector === false ? null : createFaceDetector({ threads: au === false ? 1 : undefined, ...detector, core });
+  const [t, r, d] = await Promise.allSettled([createFaceTrackerOn(core, trackerOptions), regressor, cnn]);
   const failed = [t, r, d].find((x) => x.status === 'rejected');
   if (failed) {
     // Free what loaded: a retry after a failed model download must not leak a tracker.
