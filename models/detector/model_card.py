@@ -309,6 +309,13 @@ def gated_shortfall(m):
             "misses are fits 5–15 % off the teacher's points scored under the threshold; the mirrored frame acquires 7 of "
             "the 30 expression photos and the one landmarks/val face that nothing acquires, but a fit on the frame itself "
             "from those fails the gate again (`mirror_misses.py`): the SDM's stages or head, not the starts, lose them. "
+            "`gate_misses.py` (2026-12-25) shows it face by face: fitted from their own reference points (the best start "
+            "there is), 3 of the 41 expression photos the photo way misses pass the gate (replayed from every fit down to "
+            "confidence 0.3, so 41 rather than the table's count; NME median 12 %, confidence median 0.12), and none of "
+            "landmarks/val's 1 and its dark copy's 5. Nor does a looser gate help: the plain pass scores those faces 0.63 "
+            "(median; none of the 41 at 0.8 or more), so accepting lower confidences where the detection is sure rescues "
+            "none, and a lower threshold alone (0.5) finds 15 more expression faces and 5 UTKFace ones but keeps 8 "
+            "false positives on the 388 video frames (0.021 a frame, over the 0.01 bar). "
             "Next: a landmark-refinement CNN, or SDM training data beyond 300-W (small, tight, expressive faces): the SDM "
             "trained on 2,000 teacher-labelled photos too (`train_sdm.py --teacher-faces expr,utk`) raised expr to 98.5 % and "
             "utk to 99.7 % at the same threshold but lost rolled and dark faces (models/MODEL_CARD_sdm68.md), so it is not shipped.")
