@@ -11,7 +11,7 @@ export const ERROR_CODES = Object.freeze({
   BAD_ATTRIBUTE: 'an `<aumotion-avatar>` attribute has a value it does not take',
   // Loading the models and the WebAssembly core
   FETCH: 'a file (model, core, avatar) could not be downloaded or read',
-  MODEL: 'a model file is corrupt, truncated or of another version',
+  MODEL: 'a model file or the WebAssembly core is corrupt, truncated or of another version (or build)',
   OUT_OF_MEMORY: 'WebAssembly memory ran out',
   // The user's media (a video or image file)
   NOT_FOUND: 'no such file',
