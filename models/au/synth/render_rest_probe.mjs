@@ -5,25 +5,18 @@
 //
 //   node models/au/synth/render_rest_probe.mjs OUT 'none={}' 'browDown1={"browDownLeft":1,"browDownRight":1}' ...
 //     -> OUT/<name>/<i>.jpg
-import { mkdirSync, readFileSync, writeFileSync } from 'node:fs';
+import { mkdirSync, writeFileSync } from 'node:fs';
 import { join } from 'node:path';
-import { valSpecs } from './render_synth.js';
-import { SYNTH_HEAD } from './build_synth_head.js';
-import { launchChromium, serveRepo } from '../../../tests/helpers/browser.js';
+import { openRenderer, valSpecs } from './render_synth.js';
 
 const [out, ...sets] = process.argv.slice(2);
 if (!out || !sets.length) {
   console.error("usage: node models/au/synth/render_rest_probe.mjs OUT NAME='{\"target\": offset, ...}' ...");
   process.exit(2);
 }
-const server = await serveRepo({ '/synth-head.glb': readFileSync(SYNTH_HEAD) });
-const browser = await launchChromium();
+const { render, targets, close } = await openRenderer();
 try {
-  const page = await browser.newPage({ viewport: { width: 512, height: 384 } });
-  await page.goto(server.url('/models/au/synth/render.html'));
-  await page.waitForFunction(() => typeof window.init === 'function');
-  const info = await page.evaluate(() => window.init('/synth-head.glb'));
-  const neutral = valSpecs(6, info.targets).filter((s) => s.frame === 0);
+  const neutral = valSpecs(6, targets).filter((s) => s.frame === 0);
   for (const set of sets) {
     const eq = set.indexOf('=');
     const name = set.slice(0, eq), rest = JSON.parse(set.slice(eq + 1));
@@ -32,12 +25,11 @@ try {
     for (const spec of neutral) {
       const weights = { ...spec.weights };
       for (const [target, w] of Object.entries(rest)) weights[target] = (weights[target] ?? 0) + w;
-      const r = await page.evaluate((s) => window.renderSample(s), { ...spec, weights });
+      const r = await render({ ...spec, weights });
       writeFileSync(join(dir, `${String(spec.i).padStart(6, '0')}.jpg`), Buffer.from(r.jpeg.split(',')[1], 'base64'));
     }
     console.log(`${name}: ${neutral.length} neutral renders -> ${dir}`);
   }
 } finally {
-  await browser.close();
-  server.close();
+  await close();
 }

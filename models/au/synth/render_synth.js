@@ -231,19 +231,13 @@ async function main() {
   if (start === 0) rmSync(dir, { recursive: true, force: true });
   mkdirSync(join(dir, 'images'), { recursive: true });
 
-  const server = await serveRepo({ '/synth-head.glb': readFileSync(SYNTH_HEAD) });
-  const browser = await launchChromium();
-  const page = await browser.newPage({ viewport: { width: 512, height: 384 } });
-  page.on('pageerror', (e) => console.error('page:', e.message));
-  await page.goto(server.url('/models/au/synth/render.html'));
-  await page.waitForFunction(() => typeof window.init === 'function');
-  const info = await page.evaluate(() => window.init('/synth-head.glb'));
-  const specs = set === 'train' ? trainSpecs(count, seed, info.targets) : valSpecs(identities, info.targets);
-  console.log(`${set}: ${specs.length} samples, ${info.targets.length} targets`);
+  const { render, targets, close } = await openRenderer();
+  const specs = set === 'train' ? trainSpecs(count, seed, targets) : valSpecs(identities, targets);
+  console.log(`${set}: ${specs.length} samples, ${targets.length} targets`);
   const t0 = Date.now();
   const lines = [];
   for (const spec of specs.slice(start)) {
-    const out = await page.evaluate((s) => window.renderSample(s), spec);
+    const out = await render(spec);
     writeFileSync(join(dir, 'images', `${String(spec.i).padStart(6, '0')}.jpg`), Buffer.from(out.jpeg.split(',')[1], 'base64'));
     lines.push(JSON.stringify({ ...spec, eyes: out.eyes }));
     if (lines.length === 200 || spec === specs[specs.length - 1]) {
@@ -253,8 +247,32 @@ async function main() {
       console.log(`${spec.i + 1}/${specs.length}  ${(done / ((Date.now() - t0) / 1000)).toFixed(1)} img/s`);
     }
   }
-  await browser.close();
-  server.close();
+  await close();
+}
+
+/**
+ * The synth head in render.html in headless Chromium: render(spec) -> { jpeg (data URL), eyes }, the head's
+ * target names, close(). Each render depends only on its spec.
+ */
+export async function openRenderer() {
+  const server = await serveRepo({ '/synth-head.glb': readFileSync(SYNTH_HEAD) });
+  const browser = await launchChromium();
+  try {
+    const page = await browser.newPage({ viewport: { width: 512, height: 384 } });
+    page.on('pageerror', (e) => console.error('page:', e.message));
+    await page.goto(server.url('/models/au/synth/render.html'));
+    await page.waitForFunction(() => typeof window.init === 'function');
+    const info = await page.evaluate(() => window.init('/synth-head.glb'));
+    return {
+      render: (spec) => page.evaluate((s) => window.renderSample(s), spec),
+      targets: info.targets,
+      close: async () => { await browser.close(); server.close(); },
+    };
+  } catch (err) {
+    await browser.close();
+    server.close();
+    throw err;
+  }
 }
 
 if (process.argv[1] && fileURLToPath(import.meta.url) === process.argv[1]) {
