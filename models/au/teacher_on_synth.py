@@ -22,7 +22,7 @@ from PIL import Image
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from aus import AU_NAMES, blendshapes_to_aus  # noqa: E402
+from aus import AU_INDEX, AU_NAMES, blendshapes_to_aus  # noqa: E402
 from evaluate import OFF_WEIGHT, ramp_scores, rounded  # noqa: E402
 
 ROOT = HERE.parents[1]
@@ -51,7 +51,7 @@ def rest_probe(dirs):
     for d in map(Path, dirs):
         aus = teacher_aus(sorted(d.glob("*.jpg")))
         found = aus[~np.isnan(aus[:, 0])]
-        means = " | ".join(f"{found[:, AU_NAMES.index(a)].mean():.3f}" for a in shown)
+        means = " | ".join(f"{found[:, AU_INDEX[a]].mean():.3f}" for a in shown)
         print(f"| {d.name} | {len(aus)} ({len(found)}) | {means} |")
 
 

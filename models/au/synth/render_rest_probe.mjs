@@ -1,5 +1,5 @@
 #!/usr/bin/env node
-// Renders the validation identities' neutral frames (frame 0 of every one-AU ramp: 6 x 24) with ARKit
+// Renders the validation identities' neutral frames (frame 0 of every one-AU ramp) with ARKit
 // targets added at rest, one directory per offset set, to see what the teacher reads on a re-based neutral
 // (models/au/teacher_on_synth.py --rest-dirs, models/au/DATASET.md). Not part of the data build.
 //
@@ -7,7 +7,7 @@
 //     -> OUT/<name>/<i>.jpg
 import { mkdirSync, writeFileSync } from 'node:fs';
 import { join } from 'node:path';
-import { openRenderer, valSpecs } from './render_synth.js';
+import { VAL_IDENTITIES, openRenderer, valSpecs } from './render_synth.js';
 
 const [out, ...sets] = process.argv.slice(2);
 if (!out || !sets.length) {
@@ -16,7 +16,7 @@ if (!out || !sets.length) {
 }
 const { render, targets, close } = await openRenderer();
 try {
-  const neutral = valSpecs(6, targets).filter((s) => s.frame === 0);
+  const neutral = valSpecs(VAL_IDENTITIES, targets).filter((s) => s.frame === 0);
   for (const set of sets) {
     const eq = set.indexOf('=');
     const name = set.slice(0, eq), rest = JSON.parse(set.slice(eq + 1));

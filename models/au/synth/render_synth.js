@@ -29,6 +29,7 @@ import { launchChromium, serveRepo } from '../../../tests/helpers/browser.js';
 const ROOT = join(dirname(fileURLToPath(import.meta.url)), '..', '..', '..');
 const OUT = join(ROOT, '.cache', 'au', 'synth');
 const VAL_SEED = 900001; // val identities come from their own seed range, never drawn for train
+export const VAL_IDENTITIES = 6; // the validation set's identities (--identities)
 const RAMP = [0, 0, 1 / 6, 2 / 6, 3 / 6, 4 / 6, 5 / 6, 1, 1, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 0];
 
 const uniform = (r, a, b) => a + (b - a) * r();
@@ -223,7 +224,7 @@ async function main() {
   const set = opt('--set', 'train');
   const count = Number(opt('--count', set === 'train' ? 38000 : 0));
   const seed = Number(opt('--seed', 1));
-  const identities = Number(opt('--identities', 6));
+  const identities = Number(opt('--identities', VAL_IDENTITIES));
   const start = Number(opt('--start', 0));
   if (!['train', 'val'].includes(set)) throw new Error('--set train|val');
   if (!existsSync(SYNTH_HEAD)) throw new Error(`${SYNTH_HEAD} is missing: run node models/au/synth/build_synth_head.js`);
