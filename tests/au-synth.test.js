@@ -12,6 +12,7 @@ import { join } from 'node:path';
 import { AU_NAMES, arkitShapesOf } from '../web/src/auNames.js';
 import { DENSE_FROM, WRINKLES_FROM, labelsOf, trainSpecs, valSpecs } from '../models/au/synth/render_synth.js';
 import { EXPRESSION_UNITS } from '../models/au/synth/build_synth_head.js';
+import { neutralPartnerOf } from '../models/au/synth/render_neutral_partners.mjs';
 import { ROOT } from './helpers/fixtures.js';
 
 // A stand-in for the head's target list: the Face Units and a few identity targets of each kind.
@@ -112,6 +113,26 @@ test('validation specs: per identity, one ramp 0 -> 1 -> 0 per AU with every oth
 });
 
 const WHEEL = join(ROOT, '.cache', 'anny', 'anny-0.6.2-py3-none-any.whl');
+test('neutral partners (the neutral-reference probe): the identity kept, every shape off, the pose near, reproducible', () => {
+  const specs = trainSpecs(DENSE_FROM + 200, 1, TARGETS).slice(DENSE_FROM).map((s) => ({ ...s, eyes: [[1, 2], [3, 4]] }));
+  const pairs = specs.map((s, row) => [s, neutralPartnerOf(s, row)]);
+  assert.deepEqual(pairs.map(([, p]) => p), specs.map((s, row) => neutralPartnerOf(s, row)));
+  const moved = [];
+  for (const [row, [s, p]] of pairs.entries()) {
+    const identity = Object.fromEntries(Object.entries(s.weights).filter(([k]) => k.startsWith('id:')));
+    assert.deepEqual(p.weights, identity);
+    assert.deepEqual(p.labels, new Array(24).fill(0));
+    assert.ok(Object.keys(s.weights).length > Object.keys(identity).length || s.labels.every((v) => v === 0));
+    assert.equal(p.row, row);
+    assert.ok(!('eyes' in p), 'the partner is drawn again, its eyes come from its own render');
+    for (const key of ['skin', 'light', 'camera', 'bg', 'hair']) assert.deepEqual(p[key], s[key], key);
+    assert.equal(p.post.noiseSeed, s.post.noiseSeed + 1);
+    moved.push(Math.abs(p.pose.yaw - s.pose.yaw), Math.abs(p.pose.pitch - s.pose.pitch));
+  }
+  moved.sort((a, b) => a - b);
+  assert.ok(moved[moved.length >> 1] > 0.5 && moved[moved.length - 1] < 20, `pose change median ${moved[moved.length >> 1]}, max ${moved.at(-1)}`);
+});
+
 test('synth head: Face Units, identity targets and their eye motions', { skip: !existsSync(WHEEL) && `needs ${WHEEL} (node models/avatar/build_avatar.js fetches it)` }, async () => {
   const { build } = await import('../models/avatar/build_avatar.js');
   const { synthTargetSet } = await import('../models/au/synth/build_synth_head.js');
