@@ -8,13 +8,15 @@ crop of the same person (6 channels); with no neutral at hand the reference is t
                                                               # renders -> .cache/au/synth/train_neutral/ (~25 min
                                                               # for 6,941 on 2 cores; render_neutral_partners.mjs)
     python3 models/au/neutral_reference_probe.py train --out A.pt [--epochs 6] [--self-fraction 0.2]
-    python3 models/au/neutral_reference_probe.py eval A.pt neutral|self --out A.json   # or: eval M.onnx onnx
+    python3 models/au/neutral_reference_probe.py eval A.pt neutral|own|self --out A.json   # or: eval M.onnx onnx
 
 References. Synthetic: the render's neutral partner (same identity, look and light, pose and gaze drawn
 again), except --self-fraction of them and the renders whose partner the tracker did not keep, which get
 themselves. Real (within one split): an expression photo gets another neutral photo of its identity group,
 a clip frame one of the clip's 5 frames with the least teacher expression; the others themselves.
-Validation ramps ("neutral"): the same identity's and ramp's first frame at weight 0.
+Validation ramps ("neutral"): the same identity's and ramp's first frame at weight 0. Mode "own" takes the
+clips' references without the teacher, as the runtime would have to: each clip frame gets the clip's frame
+whose output, the crop given twice, shows the least expression; photos get themselves.
 
 Training is train_au.py's recipe (squared error, per-AU weights, the teacher's dead AUs at --dead-weight
 0.2, half of each batch synthetic at weight 1, one-cycle AdamW) with one augmentation for both crops (the
@@ -128,35 +130,10 @@ def real_references(meta, rows, rng):
 # augmentation
 
 
-def similarity(n, gen, degrees, scale, shift):
-    ang = (torch.rand(n, generator=gen) - 0.5) * math.radians(degrees)
-    sc = 1 + (torch.rand(n, generator=gen) - 0.5) * scale
-    tx, ty = (torch.rand(2, n, generator=gen) - 0.5) * shift
-    theta = torch.zeros(n, 2, 3)
-    theta[:, 0, 0], theta[:, 0, 1] = torch.cos(ang) * sc, -torch.sin(ang) * sc
-    theta[:, 1, 0], theta[:, 1, 1] = torch.sin(ang) * sc, torch.cos(ang) * sc
-    theta[:, 0, 2], theta[:, 1, 2] = tx, ty
-    return theta
-
-
 def compose(a, b):
+    """The 2x3 transform a after b."""
     row = torch.tensor([0, 0, 1.0]).expand(len(a), 1, 3)
     return (torch.cat([a, row], 1) @ torch.cat([b, row], 1))[:, :2]
-
-
-def photometric(x, gain, tint, contrast, gamma):
-    mean = x.mean(dim=(1, 2, 3), keepdim=True)
-    return (((x - mean) * contrast + mean) * gain * tint).clamp(1e-4, 1) ** gamma
-
-
-def blur_noise(x, gen):
-    n = x.shape[0]
-    blur = torch.rand(n, generator=gen) < 0.3
-    if blur.any():
-        k = torch.tensor([1.0, 2.0, 1.0])
-        k = (k[:, None] * k[None, :] / 16).expand(3, 1, 3, 3)
-        x[blur] = F.conv2d(F.pad(x[blur], (1, 1, 1, 1), mode="replicate"), k, groups=3)
-    return x + torch.randn(x.shape, generator=gen) * 0.02 * torch.rand(n, 1, 1, 1, generator=gen)
 
 
 def augment_pair(x, r, self_ref, y, gen):
@@ -164,29 +141,26 @@ def augment_pair(x, r, self_ref, y, gen):
     for both (the same session); the reference with its own small jitter, gain, blur and noise; where
     self_ref, the reference is the augmented crop itself, exactly what the runtime would pass."""
     n = x.shape[0]
-    theta = similarity(n, gen, 12, 0.16, 0.08)
+    theta = T.similarity(n, gen, 12, 0.16, 0.08)
     flip = torch.rand(n, generator=gen) < 0.5
     theta[flip, 0, :] *= -1
     theta[flip, 0, 2] *= -1
     y = y.clone()
     y[flip] = y[flip][:, FLIP]
-    theta_ref = compose(theta, similarity(n, gen, 4, 0.05, 0.03))
+    theta_ref = compose(theta, T.similarity(n, gen, 4, 0.05, 0.03))
 
     def warp(t, img):
         grid = F.affine_grid(t, (n, 3, T.INPUT, T.INPUT), align_corners=False)
         return F.grid_sample(img, grid, mode="bilinear", padding_mode="border", align_corners=False)
 
     xa, ra = warp(theta, x), warp(theta_ref, r)
-    gain = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.6
-    tint = 1 + (torch.rand(n, 3, 1, 1, generator=gen) - 0.5) * 0.2
-    contrast = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.5
-    gamma = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.5
-    xa = photometric(xa, gain, tint, contrast, gamma)
-    ra = photometric(ra, gain * (1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.1), tint, contrast, gamma)
+    gain, tint, contrast, gamma = T.light_draws(n, gen)
+    xa = T.photometric(xa, gain, tint, contrast, gamma)
+    ra = T.photometric(ra, gain * (1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.1), tint, contrast, gamma)
     gray = torch.rand(n, generator=gen) < 0.1
     xa[gray] = xa[gray].mean(1, keepdim=True).expand(-1, 3, -1, -1)
     ra[gray] = ra[gray].mean(1, keepdim=True).expand(-1, 3, -1, -1)
-    xa, ra = blur_noise(xa, gen).clamp(0, 1), blur_noise(ra, gen).clamp(0, 1)
+    xa, ra = T.blur_noise(xa, gen).clamp(0, 1), T.blur_noise(ra, gen).clamp(0, 1)
     ra[self_ref] = xa[self_ref]
     return torch.cat([xa, ra], 1), y
 
@@ -253,7 +227,8 @@ def train(args):
 
 
 class PairModel:
-    """evaluate.Model's predict() for the pair net: each crop with its reference (mode neutral) or itself."""
+    """evaluate.Model's predict() for the pair net: each crop with its reference (mode neutral), itself (self), or
+    on clips the clip's calmest frame by the net's own output (own; the ramps as in neutral, photos themselves)."""
 
     def __init__(self, path, mode):
         torch.set_num_threads(2)
@@ -274,26 +249,41 @@ class PairModel:
                 ref[k] = rest[np.argmin(m["frame"][rest])]
         return ref
 
-    def dataset_refs(self):
+    def dataset_refs(self, crops):
         if self._dataset_refs is None:
             d = splits.load()
             self._dataset_refs = np.arange(len(self.meta["source"]))
             for rows in (np.asarray(d["train"]), np.asarray(d["val"])):
-                self._dataset_refs[rows] = real_references(self.meta, rows, None)
+                self._dataset_refs[rows] = real_references(self.meta, rows, None) if self.mode == "neutral" else self.own_calm(crops, rows)
         return self._dataset_refs
 
-    def predict(self, crops, rows=None, chunk=256):
-        rows = np.arange(len(crops)) if rows is None else np.asarray(rows)
-        if self.mode == "self":
-            refs = rows
-        else:  # the ramps or the real set, told apart by their length
-            refs = (self.ramp_refs() if len(crops) == len(self.ramps["frame"]) else self.dataset_refs())[rows]
+    def own_calm(self, crops, rows):
+        """Mode own: a clip frame's reference is the clip's frame whose own output (crop given twice) shows the
+        least expression on the AUs the teacher moves, what the runtime could pick without the teacher; photos
+        get themselves."""
+        ref, clip = rows.copy(), self.meta["clip"]
+        for c in np.unique(clip[rows]):
+            if c:
+                idx = rows[clip[rows] == c]
+                calm = idx[np.argmin(self.run(crops, idx, idx)[:, T.TEACHER_MASK > 0].sum(1))]
+                ref[clip[rows] == c] = calm
+        return ref
+
+    def run(self, crops, rows, refs, chunk=256):
         out = np.empty((len(rows), T.TEACHER_MASK.size), np.float32)
         with torch.no_grad():
             for i in range(0, len(rows), chunk):
                 a, b = (np.ascontiguousarray(crops[k[i:i + chunk]]) for k in (rows, refs))
                 out[i:i + chunk] = self.net(to_pair(a, b)).numpy()
         return out
+
+    def predict(self, crops, rows=None):
+        rows = np.arange(len(crops)) if rows is None else np.asarray(rows)
+        if self.mode == "self":
+            refs = rows
+        else:  # the ramps or the real set, told apart by their length
+            refs = (self.ramp_refs() if len(crops) == len(self.ramps["frame"]) else self.dataset_refs(crops))[rows]
+        return self.run(crops, rows, refs)
 
 
 def calibrated_ramps(model):
@@ -351,7 +341,7 @@ def main():
     t.add_argument("--threads", type=int, default=1)
     e = sub.add_parser("eval")
     e.add_argument("model")
-    e.add_argument("mode", choices=("neutral", "self", "onnx"))
+    e.add_argument("mode", choices=("neutral", "own", "self", "onnx"))
     e.add_argument("--out", required=True)
     args = ap.parse_args()
     {"partners": lambda a: partners(), "train": train, "eval": evaluate}[args.cmd](args)

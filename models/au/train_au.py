@@ -105,19 +105,52 @@ class DomainHead(nn.Module):
         return self.net(GradientReversal.apply(feats, scale))[:, 0]
 
 
-def augment(x, y, gen):
-    """Run-time-like perturbations on a batch of 128 px crops (N,3,128,128 float 0..1) -> 96 px."""
-    n = x.shape[0]
-    # Landmark jitter: small similarity perturbations of the crop.
-    ang = (torch.rand(n, generator=gen) - 0.5) * math.radians(12)
-    sc = 1 + (torch.rand(n, generator=gen) - 0.5) * 0.16
-    tx, ty = ((torch.rand(2, n, generator=gen) - 0.5) * 0.08)
+def similarity(n, gen, degrees, scale, shift):
+    """n random similarity transforms (affine_grid's 2x3 form): rotation within +-degrees/2, scale within
+    1 +- scale/2, shift within +-shift/2 of the half-size."""
+    ang = (torch.rand(n, generator=gen) - 0.5) * math.radians(degrees)
+    sc = 1 + (torch.rand(n, generator=gen) - 0.5) * scale
+    tx, ty = ((torch.rand(2, n, generator=gen) - 0.5) * shift)
     theta = torch.zeros(n, 2, 3)
     theta[:, 0, 0] = torch.cos(ang) * sc
     theta[:, 0, 1] = -torch.sin(ang) * sc
     theta[:, 1, 0] = torch.sin(ang) * sc
     theta[:, 1, 1] = torch.cos(ang) * sc
     theta[:, 0, 2], theta[:, 1, 2] = tx, ty
+    return theta
+
+
+def light_draws(n, gen):
+    """One frame's light and colour: gain, per-channel tint, contrast, gamma (photometric's arguments)."""
+    gain = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.6
+    tint = 1 + (torch.rand(n, 3, 1, 1, generator=gen) - 0.5) * 0.2
+    contrast = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.5
+    gamma = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.5
+    return gain, tint, contrast, gamma
+
+
+def photometric(x, gain, tint, contrast, gamma):
+    mean = x.mean(dim=(1, 2, 3), keepdim=True)
+    x = ((x - mean) * contrast + mean) * gain * tint
+    return x.clamp(1e-4, 1) ** gamma
+
+
+def blur_noise(x, gen):
+    """Blur (webcam focus, motion) on 30 % of the batch, then sensor noise."""
+    n = x.shape[0]
+    blur = torch.rand(n, generator=gen) < 0.3
+    if blur.any():
+        k = torch.tensor([1.0, 2.0, 1.0])
+        k = (k[:, None] * k[None, :] / 16).expand(3, 1, 3, 3)
+        x[blur] = F.conv2d(F.pad(x[blur], (1, 1, 1, 1), mode="replicate"), k, groups=3)
+    return x + torch.randn(x.shape, generator=gen) * 0.02 * torch.rand(n, 1, 1, 1, generator=gen)
+
+
+def augment(x, y, gen):
+    """Run-time-like perturbations on a batch of 128 px crops (N,3,128,128 float 0..1) -> 96 px."""
+    n = x.shape[0]
+    # Landmark jitter: small similarity perturbations of the crop.
+    theta = similarity(n, gen, 12, 0.16, 0.08)
     # Horizontal flip, with the Left/Right AUs swapped.
     flip = torch.rand(n, generator=gen) < 0.5
     theta[flip, 0, :] *= -1
@@ -127,22 +160,10 @@ def augment(x, y, gen):
     grid = F.affine_grid(theta, (n, 3, INPUT, INPUT), align_corners=False)
     x = F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
     # Light and colour: gain, contrast, gamma, per-channel tint, sometimes gray.
-    gain = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.6
-    tint = 1 + (torch.rand(n, 3, 1, 1, generator=gen) - 0.5) * 0.2
-    mean = x.mean(dim=(1, 2, 3), keepdim=True)
-    contrast = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.5
-    x = ((x - mean) * contrast + mean) * gain * tint
-    x = x.clamp(1e-4, 1) ** (1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.5)
+    x = photometric(x, *light_draws(n, gen))
     gray = torch.rand(n, generator=gen) < 0.1
     x[gray] = x[gray].mean(1, keepdim=True).expand(-1, 3, -1, -1)
-    # Blur (webcam focus, motion) and sensor noise.
-    blur = torch.rand(n, generator=gen) < 0.3
-    if blur.any():
-        k = torch.tensor([1.0, 2.0, 1.0])
-        k = (k[:, None] * k[None, :] / 16).expand(3, 1, 3, 3)
-        x[blur] = F.conv2d(F.pad(x[blur], (1, 1, 1, 1), mode="replicate"), k, groups=3)
-    x = x + torch.randn(x.shape, generator=gen) * 0.02 * torch.rand(n, 1, 1, 1, generator=gen)
-    return x.clamp(0, 1), y
+    return blur_noise(x, gen).clamp(0, 1), y
 
 
 def to_input(crops_u8):
