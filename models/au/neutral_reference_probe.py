@@ -9,6 +9,7 @@ crop of the same person (6 channels); with no neutral at hand the reference is t
                                                               # for 6,941 on 2 cores; render_neutral_partners.mjs)
     python3 models/au/neutral_reference_probe.py train --out A.pt [--epochs 6] [--self-fraction 0.2]
     python3 models/au/neutral_reference_probe.py eval A.pt neutral|own|self --out A.json   # or: eval M.onnx onnx
+    python3 models/au/neutral_reference_probe.py export A.pt --out A.onnx   # for time_onnx_web.mjs (input 1x6x96x96)
 
 References. Synthetic: the render's neutral partner (same identity, look and light, pose and gaze drawn
 again), except --self-fraction of them and the renders whose partner the tracker did not keep, which get
@@ -326,6 +327,15 @@ def evaluate(args):
     print(f"calibrated ramps: {out['calibrated_ramps']['passed']}/24, mean r {out['calibrated_ramps']['mean_r']:.3f}")
 
 
+def export(args):
+    net = PairNet()
+    net.load_state_dict(torch.load(args.model))
+    net.eval()
+    torch.onnx.export(net, torch.zeros(1, 6, T.INPUT, T.INPUT), args.out, input_names=["crop"], output_names=["aus"],
+                      opset_version=17, dynamo=False)
+    print(f"wrote {args.out}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -343,8 +353,11 @@ def main():
     e.add_argument("model")
     e.add_argument("mode", choices=("neutral", "own", "self", "onnx"))
     e.add_argument("--out", required=True)
+    x = sub.add_parser("export")
+    x.add_argument("model")
+    x.add_argument("--out", required=True)
     args = ap.parse_args()
-    {"partners": lambda a: partners(), "train": train, "eval": evaluate}[args.cmd](args)
+    {"partners": lambda a: partners(), "train": train, "eval": evaluate, "export": export}[args.cmd](args)
 
 
 if __name__ == "__main__":
