@@ -72,14 +72,10 @@ def partners():
     rows.write_text(json.dumps(sorted(set(meta["sample"].tolist()))))
     subprocess.run(["node", str(HERE / "synth" / "render_neutral_partners.mjs"), str(SYNTH / "train"), str(PARTNERS), str(rows)],
                    check=True)
-    import multiprocessing as mp
-    import build_synth_dataset as B
+    from build_synth_dataset import track_renders
     from tracker import dataset_tracker
-    sdm, core = dataset_tracker(None)  # the tracker the synthetic set was built with
     samples = [json.loads(line) for line in (PARTNERS / "samples.jsonl").read_text().splitlines() if line]
-    jobs = [(str(PARTNERS / "images" / f"{s['i']:06d}.jpg"), s["eyes"]) for s in samples]
-    with mp.get_context("spawn").Pool(2, initializer=B._init, initargs=(sdm, core)) as pool:
-        res = pool.map(B._track, jobs, chunksize=64)
+    res = track_renders(PARTNERS, samples, *dataset_tracker(None))  # the tracker the synthetic set was built with
     kept = [k for k, r in enumerate(res) if not isinstance(r, str)]
     np.save(PARTNERS / "crops.npy", np.stack([res[k][0] for k in kept]))
     np.savez(PARTNERS / "meta.npz", sample_row=np.asarray([samples[k]["row"] for k in kept], np.int32),

@@ -74,6 +74,13 @@ def _track(job):
     return native.crop_face(rgba, r.landmarks, CROP), r.landmarks, r.confidence, init
 
 
+def track_renders(d, samples, sdm, core, workers=2):
+    """_track's result for each render of samples (d/images/<i>.jpg), on a pool of native trackers."""
+    jobs = [(str(d / "images" / f"{s['i']:06d}.jpg"), s["eyes"]) for s in samples]
+    with mp.get_context("spawn").Pool(workers, initializer=_init, initargs=(sdm, core)) as pool:
+        return pool.map(_track, jobs, chunksize=64)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--set", choices=("train", "val"), default="train")
@@ -95,10 +102,8 @@ def main():
     first = before["renders"] if before else 0
     if first > len(samples):
         raise SystemExit(f"--append: the built set covers {first} renders, samples.jsonl has {len(samples)}")
-    jobs = [(str(d / "images" / f"{s['i']:06d}.jpg"), s["eyes"]) for s in samples[first:]]
     t0 = time.time()
-    with mp.get_context("spawn").Pool(args.workers, initializer=_init, initargs=(sdm, core)) as pool:
-        results = [None] * first + pool.map(_track, jobs, chunksize=64)
+    results = [None] * first + track_renders(d, samples[first:], sdm, core, args.workers)
     kept = [k for k in range(first, len(samples)) if not isinstance(results[k], str)]
     drops = dict(before["dropped"]) if before else {}
     for r in results[first:]:
