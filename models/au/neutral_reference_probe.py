@@ -44,7 +44,6 @@ sys.path.insert(0, str(HERE / "synth"))
 import evaluate as E  # noqa: E402
 import splits  # noqa: E402
 import train_au as T  # noqa: E402
-from aus import LEFT_RIGHT as FLIP  # noqa: E402
 from dataset import load_dataset, load_synth  # noqa: E402
 
 SYNTH = ROOT / ".cache" / "au" / "synth"
@@ -138,12 +137,7 @@ def augment_pair(x, r, self_ref, y, gen):
     for both (the same session); the reference with its own small jitter, gain, blur and noise; where
     self_ref, the reference is the augmented crop itself, exactly what the runtime would pass."""
     n = x.shape[0]
-    theta = T.similarity(n, gen, 12, 0.16, 0.08)
-    flip = torch.rand(n, generator=gen) < 0.5
-    theta[flip, 0, :] *= -1
-    theta[flip, 0, 2] *= -1
-    y = y.clone()
-    y[flip] = y[flip][:, FLIP]
+    theta, y = T.mirror(T.similarity(n, gen, 12, 0.16, 0.08), y, gen)
     theta_ref = compose(theta, T.similarity(n, gen, 4, 0.05, 0.03))
 
     def warp(t, img):

@@ -120,6 +120,16 @@ def similarity(n, gen, degrees, scale, shift):
     return theta
 
 
+def mirror(theta, y, gen):
+    """Half the batch flipped horizontally (in place in theta), with the Left/Right AUs of y swapped."""
+    flip = torch.rand(theta.shape[0], generator=gen) < 0.5
+    theta[flip, 0, :] *= -1
+    theta[flip, 0, 2] *= -1
+    y = y.clone()
+    y[flip] = y[flip][:, FLIP_PERMUTATION]
+    return theta, y
+
+
 def light_draws(n, gen):
     """One frame's light and colour: gain, per-channel tint, contrast, gamma (photometric's arguments)."""
     gain = 1 + (torch.rand(n, 1, 1, 1, generator=gen) - 0.5) * 0.6
@@ -150,13 +160,7 @@ def augment(x, y, gen):
     """Run-time-like perturbations on a batch of 128 px crops (N,3,128,128 float 0..1) -> 96 px."""
     n = x.shape[0]
     # Landmark jitter: small similarity perturbations of the crop.
-    theta = similarity(n, gen, 12, 0.16, 0.08)
-    # Horizontal flip, with the Left/Right AUs swapped.
-    flip = torch.rand(n, generator=gen) < 0.5
-    theta[flip, 0, :] *= -1
-    theta[flip, 0, 2] *= -1
-    y = y.clone()
-    y[flip] = y[flip][:, FLIP_PERMUTATION]
+    theta, y = mirror(similarity(n, gen, 12, 0.16, 0.08), y, gen)
     grid = F.affine_grid(theta, (n, 3, INPUT, INPUT), align_corners=False)
     x = F.grid_sample(x, grid, mode="bilinear", padding_mode="border", align_corners=False)
     # Light and colour: gain, contrast, gamma, per-channel tint, sometimes gray.
