@@ -300,8 +300,9 @@ def auroc_vs_neutral(ours, teacher, is_pos):
             "ours_minus_mediapipe_ci95": paired_auroc_diff_ci(ours, teacher, is_pos)}
 
 
-def expression_auroc(data, pred):
-    rows = expression_rows(data)
+def expression_auroc(data, pred, rows=None):
+    """rows: the expression photos to score (default: all of them)."""
+    rows = expression_rows(data) if rows is None else rows
     if not len(rows):
         return {"skipped": "no expression photos (source == 'expr') in .cache/au/meta.npz"}
     emotion, split = data["meta"]["emotion"][rows], data["split"][rows]

@@ -228,7 +228,8 @@ class PairModel:
         self.net.eval()
         self.mode = mode
         self.ramps = np.load(SYNTH / "val" / "meta.npz")
-        self.meta = splits.load()["meta"]
+        self.split = splits.load()
+        self.meta = self.split["meta"]
         self._dataset_refs = None
 
     def ramp_refs(self):
@@ -242,9 +243,8 @@ class PairModel:
 
     def dataset_refs(self, crops):
         if self._dataset_refs is None:
-            d = splits.load()
             self._dataset_refs = np.arange(len(self.meta["source"]))
-            for rows in (np.asarray(d["train"]), np.asarray(d["val"])):
+            for rows in (self.split["train"], self.split["val"]):
                 self._dataset_refs[rows] = real_references(self.meta, rows, None) if self.mode == "neutral" else self.own_calm(crops, rows)
         return self._dataset_refs
 
@@ -292,17 +292,11 @@ def calibrated_ramps(model):
 
 def expression_with_neutral(model):
     """evaluate.py's expression AUROCs on the photos of the identity groups that have a neutral photo."""
-    d = splits.load()
-    meta = d["meta"]
-    src, group, emo = meta["source"], meta["group"], meta["emotion"]
+    data = E.load_au_dataset(E.CACHE)
+    src, group, emo = (data["meta"][k] for k in ("source", "group", "emotion"))
     with_neutral = set(group[(src == "expr") & (emo == E.NEUTRAL)])
     rows = np.flatnonzero((src == "expr") & np.isin(group, list(with_neutral)))
-    pred, teacher = model.predict(d["crops"], rows), meta["labels"][rows].astype(np.float32)
-    out = {}
-    for label, aus, emotion in E.EXPRESSION_TESTS:
-        m = np.isin(emo[rows], [emotion, E.NEUTRAL])
-        out[f"{label}/{emotion}"] = E.auroc_vs_neutral(E.au_score(pred[m], aus), E.au_score(teacher[m], aus), emo[rows][m] == emotion)
-    return out
+    return E.expression_auroc(data, E.Predictions(model, data, rows), rows)
 
 
 def evaluate(args):
